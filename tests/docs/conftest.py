@@ -1,0 +1,14 @@
+"""The documentation tests: the README harness and the API test fixtures are importable."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent / "api"))
+
+from daemon_fixtures import emulated, emulator_options, http, module_environment
+
+__all__ = ["emulated", "emulator_options", "http", "module_environment"]
