@@ -79,8 +79,8 @@ def test_markers_and_languages_are_read() -> None:
     found = blocks(text)
     assert [(b.language, b.line, b.skip_reason) for b in found] == [
         ("sh", 3, "needs a real arm"),
-        ("bash", 7, "starts the daemon"),
-        ("text", 10, None),
-        ("sh", 13, None),
+        ("bash", 8, "starts the daemon"),
+        ("text", 11, None),
+        ("sh", 14, None),
     ]
     assert [b.runs for b in found] == [True, True, False, True]
