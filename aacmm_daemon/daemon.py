@@ -128,6 +128,12 @@ class Daemon:
     def context(self) -> AppContext | None:
         return self._context
 
+    @property
+    def base_url(self) -> str:
+        """Where a browser on this machine reaches the API (IPv6 literals in brackets)."""
+        host = self.settings.host
+        return f"http://{f'[{host}]' if ':' in host else host}:{self.port}"
+
     def stop(self) -> None:
         """Ask the daemon to stop gracefully; safe from any thread, and before run()."""
         self._stop_requested.set()
@@ -225,7 +231,8 @@ class Daemon:
             await serving
             raise DaemonError("the HTTP server did not start (see the log above)")
         self.listening.set()
-        log.info("API listening on http://%s:%d/ (docs at /docs)", self.settings.host, self.port)
+        url = self.base_url
+        log.info("API listening on %s/ (console: %s/, API docs: %s/docs)", url, url, url)
         status = asyncio.create_task(self._announce(watchdog))
         try:
             await serving

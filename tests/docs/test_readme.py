@@ -59,6 +59,14 @@ def test_readme_block(block: Block, readme_daemon: DaemonProcess, workdir: Path)
     )
 
 
+def test_the_daemon_says_where_to_open_the_console_and_the_docs(
+    readme_daemon: DaemonProcess,
+) -> None:
+    url = readme_daemon.url
+    line = next(line for line in readme_daemon.log if "API listening on" in line)
+    assert f"console: {url}/," in line and f"API docs: {url}/docs" in line, line
+
+
 @pytest.mark.parametrize("script", EXAMPLES, ids=[script.name for script in EXAMPLES])
 def test_example_script(script: Path, tmp_path: Path) -> None:
     """Each example against its own fresh daemon (an example may change the active set)."""
