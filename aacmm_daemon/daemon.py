@@ -34,8 +34,8 @@ from aacmm_daemon.driver import ArmLink, PointPipeline
 from aacmm_daemon.emulator.options import EmulatorSetup
 from aacmm_daemon.emulator.port import PtyEmulator
 from aacmm_daemon.emulator.trigger_timer import TriggerTimer
-from aacmm_daemon.kinematics import ParameterSet, ParameterSetError
-from aacmm_daemon.observations_io import read_parameter_set
+from aacmm_daemon.kinematics import ParameterSet
+from aacmm_daemon.observations_io import ObservationFileError, read_parameter_set
 from aacmm_daemon.services import CalibrationService, CaptureService, ParameterService
 from aacmm_daemon.store import Store
 
@@ -67,10 +67,8 @@ def load_nominal(settings: Settings) -> ParameterSet:
         return ParameterSet.nominal()
     try:
         return read_parameter_set(path)
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DaemonError(f"nominal_parameters: cannot read {path}: {exc}") from None
-    except ParameterSetError as exc:
-        raise DaemonError(f"nominal_parameters: {path} is not a parameter set: {exc}") from None
+    except ObservationFileError as exc:
+        raise DaemonError(f"nominal_parameters: {exc}") from None
 
 
 def listen_socket(host: str, port: int) -> socket.socket:

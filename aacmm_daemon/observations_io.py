@@ -1,7 +1,8 @@
 """Reading the files a technician hands the CLI: joint angles, observations, parameter sets.
 
-File problems are reported with the line (CSV) or the JSON path of the offending entry, so a
-technician can open the file and fix that one place.
+File problems are reported with the file's name and the line (CSV), the line and column (a JSON
+syntax error) or the JSON path of the offending entry, so a technician can open the file and
+fix that one place. A file that cannot be read at all is named with the reason.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 
 from aacmm_daemon.kinematics.artefacts import FixedPointObservation
 from aacmm_daemon.kinematics.observation_set import ObservationSet
-from aacmm_daemon.kinematics.parameters import ParameterSet
+from aacmm_daemon.kinematics.parameters import ParameterSet, ParameterSetError
 
 JOINT_COLUMNS = tuple(f"q{i}_deg" for i in range(1, 7))
 POINT_COLUMNS = ("x_mm", "y_mm", "z_mm")
@@ -26,7 +27,8 @@ OBSERVATION_COLUMNS = JOINT_COLUMNS + POINT_COLUMNS
 
 
 class ObservationFileError(ValueError):
-    """A joints or observations file that cannot be read as INTERFACES.md describes it."""
+    """A joints, observations or parameter file that cannot be read as docs/interfaces.md
+    describes it; the message names the file."""
 
 
 def _number(text: str, where: str) -> float:
@@ -80,29 +82,48 @@ def parse_csv(text: str, required: Sequence[str], source: str = "CSV") -> np.nda
     return np.array(values, dtype=float)
 
 
-def _document(path: Path) -> Any:
+def _text(path: Path, what: str) -> str:
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        return path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ObservationFileError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ObservationFileError(
+            f"{what} {path}: not UTF-8 text ({exc.reason} at byte {exc.start})"
+        ) from None
+
+
+def _document(path: Path, what: str) -> Any:
+    try:
+        return json.loads(_text(path, what))
     except json.JSONDecodeError as exc:
-        raise ObservationFileError(f"{path}: not valid JSON ({exc})") from None
+        raise ObservationFileError(
+            f"{what} {path}, line {exc.lineno}, column {exc.colno}: not valid JSON ({exc.msg})"
+        ) from None
 
 
 def read_parameter_set(path: str | Path) -> ParameterSet:
-    """A parameter-set JSON file; OSError and ParameterSetError (a ValueError) escape."""
-    return ParameterSet.from_json(Path(path).read_text(encoding="utf-8"))
+    """A parameter-set JSON file; every problem is an ObservationFileError naming the file."""
+    file = Path(path)
+    document = _document(file, "parameter file")
+    try:
+        return ParameterSet.from_dict(document)
+    except ParameterSetError as exc:
+        raise ObservationFileError(f"parameter file {file}: {exc}") from None
 
 
 def read_joints(path: str | Path) -> np.ndarray:
     """(N, 6) joint angles in degrees from a CSV with q1_deg..q6_deg columns."""
-    return parse_csv(Path(path).read_text(encoding="utf-8"), JOINT_COLUMNS, str(path))
+    file = Path(path)
+    return parse_csv(_text(file, "joints file"), JOINT_COLUMNS, str(file))
 
 
 def read_observations(path: str | Path) -> ObservationSet:
     """An observation set from its JSON (`.json`) or from an observations CSV (reference points)."""
     file = Path(path)
     if file.suffix.lower() == ".json":
-        return ObservationSet.from_dict(_document(file), str(file))
-    table = parse_csv(file.read_text(encoding="utf-8"), OBSERVATION_COLUMNS, str(file))
+        return ObservationSet.from_dict(_document(file, "observation set"), str(file))
+    table = parse_csv(_text(file, "observations file"), OBSERVATION_COLUMNS, str(file))
     return ObservationSet.from_reference_points(table[:, :6], table[:, 6:])
 
 
@@ -112,7 +133,7 @@ def read_cone(path: str | Path) -> FixedPointObservation:
     file = Path(path)
     if file.suffix.lower() != ".json":
         return FixedPointObservation("cone", read_joints(file))
-    observations = ObservationSet.from_dict(_document(file), str(file))
+    observations = ObservationSet.from_dict(_document(file, "observation set"), str(file))
     if observations.kinds != ("fixed_points",) or len(observations.fixed_points) != 1:
         found = observations.describe()
         raise ObservationFileError(

@@ -100,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         report, text = _report(args)
         Path(args.out).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     except OSError as exc:
-        return _fail(f"cannot access {exc.filename}: {exc.strerror}")
+        return _fail(f"cannot write the report {exc.filename}: {exc.strerror}")
     except ValueError as exc:
         return _fail(str(exc))
     print(text)

@@ -11,7 +11,9 @@ and prints the figures as JSON (mm):
               calibrated diameter, the measured one being 2 x fitted radius - ball diameter),
               p_form_mm (radial range)
   location    one CSV per articulation, each touching the same sphere points (ISO L_Dia.5x5:Art):
-              l_dia_mm (diameter of the smallest sphere holding every fitted centre)
+              l_dia_mm (diameter of the smallest sphere holding every fitted centre); each
+              fit's radius is free, as in the standard and the API, unless --hold-radius
+              (the output's "radius" says which)
   length      E_Uni: row i of --joints and row i of --joints-b are the two ends of bar placement i
   volumetric  the ASME volumetric test: as length, named as in ASME B89.4.22
 
@@ -92,10 +94,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="Q.csv",
         help="one file per articulation (the standard: 5 files of 5 poses)",
     )
+    location.add_argument(
+        "--hold-radius",
+        action="store_true",
+        help="hold every fit at (--diameter + --ball-diameter)/2 instead of fitting the radius",
+    )
     _sphere_sizes(location, required=False)
     location.epilog = (
-        "With --diameter and --ball-diameter every fit holds the radius at "
-        "(diameter + ball diameter)/2; without them the radius is free."
+        "By default each fit's radius is free, as in ISO 10360-12 and in POST "
+        "/v1/verifications; --hold-radius (the API's hold_radius) holds it, which needs "
+        "--diameter and --ball-diameter."
     )
     length = tests.add_parser("length", help="length test E_Uni (ISO 10360-12)")
     _lengths(length)
@@ -122,8 +130,10 @@ def _figures(args: argparse.Namespace) -> dict[str, Any]:
     if args.test == "location":
         if (args.diameter is None) != (args.ball_diameter is None):
             raise ValueError("give both --diameter and --ball-diameter, or neither")
+        if args.hold_radius and args.diameter is None:
+            raise ValueError("--hold-radius needs --diameter and --ball-diameter")
         radius = None
-        if args.diameter is not None:
+        if args.hold_radius:
             radius = (args.diameter + args.ball_diameter) / 2.0
         sets = [points(path) for path in args.joints]
         return verification.articulated_location(sets, center_radius_mm=radius).to_dict()

@@ -62,6 +62,7 @@ class ArticulatedLocationResult:
             "centers_mm": [xyz(c) for c in self.centers_mm],
             "radii_mm": list(self.radii_mm),
             "center_radius_mm": self.center_radius_mm,
+            "radius": "fitted" if self.center_radius_mm is None else "held",
             "l_dia_mm": self.l_dia_mm,
             "center_range_mm": xyz(self.center_range_mm),
             "max_center_distance_mm": self.max_center_distance_mm,

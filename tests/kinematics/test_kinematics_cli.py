@@ -118,7 +118,7 @@ def test_calibrate_from_an_observation_set_with_free_list(
 @pytest.mark.parametrize(
     ("case", "message"),
     [
-        ("missing file", "cannot access"),
+        ("missing file", "cannot read observations file"),
         ("bad csv", "line 3, column q2_deg: 'oops' is not a number"),
         ("distance only", "distances[0]: 'A' is not a fixed point of this set"),
         ("unknown free", "unknown parameter name(s) in the free list: 'a9'"),
@@ -174,7 +174,7 @@ def test_fk_errors_are_one_line(files: dict[str, Path], capsys: pytest.CaptureFi
     code, _, err = run(
         fk, ["--parameters", "/nonexistent/p.json", "--joints", str(files["obs"])], capsys
     )
-    assert code == 2 and "cannot read /nonexistent/p.json" in err
+    assert code == 2 and "cannot read parameter file /nonexistent/p.json" in err
 
 
 def console(*argv: str) -> subprocess.CompletedProcess[str]:

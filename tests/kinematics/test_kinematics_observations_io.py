@@ -57,7 +57,7 @@ def test_files(tmp_path: Path) -> None:
     table = read_observations(json_file).reference_points
     assert table is not None and table.xyz_mm.tolist() == [[2] * 3]
     json_file.write_text("{oops")
-    with pytest.raises(ObservationFileError, match=r"obs\.json: not valid JSON"):
+    with pytest.raises(ObservationFileError, match=r"obs\.json, line 1, column 2: not valid JSON"):
         read_observations(json_file)
     json_file.write_text(json.dumps({"fixed_points": [{"id": "A", "q_deg": [[0] * 6]}]}))
     with pytest.raises(

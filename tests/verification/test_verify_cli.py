@@ -84,6 +84,7 @@ def test_location(tmp_path: Path, truth_file: Path, capsys) -> None:
             str(truth_file),
             "--joints",
             *files,
+            "--hold-radius",
             "--diameter",
             "25.4",
             "--ball-diameter",
@@ -92,7 +93,7 @@ def test_location(tmp_path: Path, truth_file: Path, capsys) -> None:
         capsys,
     )
     assert code == 0 and figures["count"] == 5 and figures["l_dia_mm"] < 1e-9
-    assert figures["center_radius_mm"] == pytest.approx(15.7)
+    assert figures["center_radius_mm"] == pytest.approx(15.7) and figures["radius"] == "held"
 
 
 @pytest.mark.parametrize("test", ["length", "volumetric"])
