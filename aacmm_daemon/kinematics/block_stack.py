@@ -2,7 +2,7 @@
 
 Stacking their Jacobians (nuisance columns block-diagonal, in block order), fitting their
 artefacts with the arm held (the "before" state of a report and the start of the solve), and
-the residual report: every probe point's error in the STATS form of INTERFACES.md, and each
+the residual report: every probe point's error in the STATS form of docs/interfaces.md, and each
 kind's own figures.
 """
 

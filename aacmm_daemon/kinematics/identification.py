@@ -92,7 +92,7 @@ class IdentificationResult:
         return self.structure.kinds
 
     def to_dict(self) -> dict[str, Any]:
-        """The calibration report JSON of INTERFACES.md (and a little more)."""
+        """The calibration report JSON of docs/interfaces.md (and a little more)."""
         return report_dict(self)
 
 

@@ -1,4 +1,4 @@
-"""The observation set of INTERFACES.md: any mix of reference points, seats, lengths and spheres.
+"""The observation set (docs/interfaces.md): reference points, seats, lengths and spheres, mixed.
 
 Uncertainties. Each kind is weighted by its stated standard uncertainty, so a 1 µm bar length
 counts 25 times as much as a 5 µm seating. The JSON may state them per kind at the top level,

@@ -85,7 +85,7 @@ class ParameterSet:
 
     @classmethod
     def from_dict(cls, document: Mapping[str, Any]) -> ParameterSet:
-        """Parse the parameter-set JSON of INTERFACES.md; extra keys are kept in `extras`."""
+        """Parse the parameter-set JSON of docs/interfaces.md; extra keys are kept in `extras`."""
         if not isinstance(document, Mapping):
             raise ParameterSetError("a parameter set must be a JSON object")
         model = document.get("model", "dh")

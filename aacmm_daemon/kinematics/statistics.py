@@ -27,7 +27,7 @@ def axis_statistics(values: np.ndarray) -> dict[str, float]:
 
 
 def residual_statistics(errors_mm: np.ndarray) -> dict[str, dict[str, float]]:
-    """(N, 3) point errors (model minus reference) -> STATS of INTERFACES.md.
+    """(N, 3) point errors (model minus reference) -> STATS of docs/interfaces.md.
 
     `distance` is the length of each point's error vector, so its max is never negative.
     """

@@ -1,6 +1,6 @@
 """Session points as the file formats other tools read, and recomputed with another geometry.
 
-The observations CSV is the calibration input of INTERFACES.md: joint angles and the reference
+The observations CSV is the calibration input of docs/interfaces.md: joint angles and the reference
 instrument's coordinates. A point without a reference says nothing about the arm's error, so it
 is left out of the CSV (and out of calibrations); the PLY holds every measured point.
 """

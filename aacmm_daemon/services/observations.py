@@ -1,4 +1,4 @@
-"""Sessions of any kind as one observation set (the JSON of INTERFACES.md) for calibration.
+"""Sessions of any kind as one observation set (the JSON of docs/interfaces.md) for calibration.
 
 Each session contributes by its kind: reference points (points with a `reference_mm` in `free`
 and `reference` sessions), a fixed point (`cone`, `spat`), two fixed points and their distance
@@ -83,7 +83,7 @@ class ObservationData:
         )
 
     def observation_set(self) -> dict[str, Any]:
-        """The observation-set JSON of INTERFACES.md (only the non-empty lists)."""
+        """The observation-set JSON of docs/interfaces.md (only the non-empty lists)."""
         document: dict[str, Any] = {}
         if self.reference_q_deg:
             q, xyz = self.references()

@@ -13,7 +13,7 @@ from api_helpers import move_to, truth
 from aacmm_daemon.kinematics import ParameterSet, paper_truth, probe_points
 
 LIVE_FIELDS = {"x_mm", "y_mm", "z_mm", "q_deg", "seq", "device_time_us", "parameter_set_id"}
-"""The fields INTERFACES.md fixes for GET /v1/points/latest (a captured point adds more)."""
+"""The fields docs/interfaces.md fixes for GET /v1/points/latest (a captured point adds more)."""
 POSES = [[10, 20, 30, 40, 50, 60], [-40, 15, 70, -20, 5, 90], [120, -60, 10, 35, -80, 0]]
 
 

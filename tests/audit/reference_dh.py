@@ -1,10 +1,10 @@
-"""An independent Denavit-Hartenberg model, written from INTERFACES.md alone.
+"""An independent Denavit-Hartenberg model, written from docs/interfaces.md alone.
 
 Nothing here imports the project's kinematics: every figure the audit compares is computed
 twice, once by the project and once by this plain 4x4-matrix reading of eq. (1)-(3),
 T_{i-1,i} = Rz(q_i + theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i), P = T_06 [probe, 1].
 
-A geometry is a dict {name: value} over the 27 names of INTERFACES.md, in mm and degrees.
+A geometry is a dict {name: value} over the 27 names of docs/interfaces.md, in mm and degrees.
 """
 
 from __future__ import annotations

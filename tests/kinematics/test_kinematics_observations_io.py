@@ -1,4 +1,4 @@
-"""Observation and joint files: INTERFACES.md CSV and observation-set JSON, and their errors."""
+"""Observation and joint files: the CSV and observation-set JSON of docs/interfaces.md; errors."""
 
 from __future__ import annotations
 

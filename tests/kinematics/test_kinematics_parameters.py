@@ -1,4 +1,4 @@
-"""ParameterSet: the INTERFACES.md JSON, its round trip and its validation."""
+"""ParameterSet: the docs/interfaces.md JSON, its round trip and its validation."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from aacmm_daemon.kinematics import (
     paper_truth,
 )
 
-INTERFACES_EXAMPLE = {
+DOCUMENTED_EXAMPLE = {
     "model": "dh",
     "joints": [
         {"a_mm": 0, "d_mm": 376, "theta_deg": 0, "alpha_deg": -90},
@@ -37,11 +37,11 @@ def test_names() -> None:
 
 
 def test_nominal_is_table_1() -> None:
-    assert ParameterSet.nominal() == ParameterSet.from_dict(INTERFACES_EXAMPLE)
+    assert ParameterSet.nominal() == ParameterSet.from_dict(DOCUMENTED_EXAMPLE)
 
 
 def test_round_trip_keeps_values_and_extras() -> None:
-    document = {**INTERFACES_EXAMPLE, "name": "arm 7", "id": 3}
+    document = {**DOCUMENTED_EXAMPLE, "name": "arm 7", "id": 3}
     document["probe_mm"] = [0.125, -1.5, 98.25]
     parameters = ParameterSet.from_dict(document)
     text = json.dumps(parameters.to_dict())
@@ -69,7 +69,7 @@ def test_paper_truth_is_table_2() -> None:
 
 
 def _joints(**change: object) -> dict:
-    document = json.loads(json.dumps(INTERFACES_EXAMPLE))
+    document = json.loads(json.dumps(DOCUMENTED_EXAMPLE))
     document["joints"][2].update(change)
     return document
 
@@ -78,10 +78,10 @@ def _joints(**change: object) -> dict:
     ("document", "message"),
     [
         ([], "JSON object"),
-        ({**INTERFACES_EXAMPLE, "model": "hayati"}, "only 'dh'"),
-        ({**INTERFACES_EXAMPLE, "joints": INTERFACES_EXAMPLE["joints"][:5]}, "list of 6"),
-        ({**INTERFACES_EXAMPLE, "probe_mm": [0, 98]}, "probe_mm"),
-        ({**INTERFACES_EXAMPLE, "probe_mm": [0, "x", 98]}, r"probe_mm\[1\]"),
+        ({**DOCUMENTED_EXAMPLE, "model": "hayati"}, "only 'dh'"),
+        ({**DOCUMENTED_EXAMPLE, "joints": DOCUMENTED_EXAMPLE["joints"][:5]}, "list of 6"),
+        ({**DOCUMENTED_EXAMPLE, "probe_mm": [0, 98]}, "probe_mm"),
+        ({**DOCUMENTED_EXAMPLE, "probe_mm": [0, "x", 98]}, r"probe_mm\[1\]"),
         (_joints(d_mm="751"), r"joints\[3\].d_mm: expected a number"),
         (_joints(a_mm=True), "expected a number"),
         (_joints(alpha_deg=float("nan")), "must be finite"),

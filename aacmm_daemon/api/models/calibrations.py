@@ -1,4 +1,4 @@
-"""Calibration requests and reports (the report JSON of INTERFACES.md plus its ids)."""
+"""Calibration requests and reports (the report JSON of docs/interfaces.md plus its ids)."""
 
 from __future__ import annotations
 

@@ -30,7 +30,7 @@ class Joint(Response):
 
 
 class ParameterSetDocument(Response):
-    """The parameter-set JSON of INTERFACES.md; extra keys (name, notes, ...) are kept."""
+    """The parameter-set JSON of docs/interfaces.md; extra keys (name, notes, ...) are kept."""
 
     model_config = ConfigDict(allow_inf_nan=False, extra="allow")
 

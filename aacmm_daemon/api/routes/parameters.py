@@ -46,7 +46,7 @@ def get_parameter_set(parameter_set_id: int, context: Context) -> object:
     responses={422: {"model": Problem, "description": "not a usable parameter set"}},
 )
 def upload(body: ParameterSetUpload, context: Context) -> object:
-    """Store a parameter-set JSON document (INTERFACES.md) as a new, inactive version."""
+    """Store a parameter-set JSON document (docs/interfaces.md) as a new, inactive version."""
     document = body.model_dump(mode="json", exclude_none=True)
     return context.parameters.upload(document, notes=body.notes or "").to_dict()
 

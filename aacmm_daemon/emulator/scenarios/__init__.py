@@ -3,7 +3,7 @@
 Seating the probe in a cone, touching both ends of a length bar or points on a sphere are found
 by inverse kinematics on the arm's TRUE geometry, so the emulator (`EmulatedArm.play_poses`)
 reports exactly what a real arm with that geometry would. A `Scenario` holds the joint angles
-with the artefact definitions and converts to the observation-set JSON of INTERFACES.md, so a
+with the artefact definitions and converts to the observation-set JSON of docs/interfaces.md, so a
 benchmark can feed it straight to calibration. Seating noise is opt-in: a few µm of seeded
 Gaussian scatter of the true probe position, applied before the pose is solved.
 """

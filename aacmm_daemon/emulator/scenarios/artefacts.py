@@ -102,7 +102,7 @@ class Scenario:
         return np.vstack(blocks) if blocks else np.empty((0, JOINTS))
 
     def to_observation_set(self) -> dict[str, Any]:
-        """The observation-set JSON of INTERFACES.md (only the non-empty lists)."""
+        """The observation-set JSON of docs/interfaces.md (only the non-empty lists)."""
         document: dict[str, Any] = {}
         if self.seats():
             document["fixed_points"] = [p.to_json() for p in self.seats()]
