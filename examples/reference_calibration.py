@@ -81,6 +81,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--url", default="http://127.0.0.1:8780")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--poses", type=int, default=50, help="identification poses (paper: 50)")
+    parser.add_argument(
+        "--validation-poses", type=int, default=100, help="validation poses (paper: 100)"
+    )
+    parser.add_argument("--check-poses", type=int, default=20, help="fresh poses measured")
     args = parser.parse_args()
     client = Client(args.url)
     rng = random.Random(args.seed)
@@ -88,7 +93,8 @@ def main() -> None:
     def poses(count: int) -> list[list[float]]:
         return [[rng.uniform(-180.0, 180.0) for _ in range(6)] for _ in range(count)]
 
-    identification, validation, fresh = poses(50), poses(100), poses(20)
+    identification = poses(args.poses)
+    validation, fresh = poses(args.validation_poses), poses(args.check_poses)
     print(f"max error before calibration: {max_error_mm(client, fresh):.4f} mm")
     session = capture_session(client, "identification", identification)
     check = capture_session(client, "validation", validation)

@@ -1,15 +1,16 @@
 """One default per figure: the CLI and the API give the same figures for the same data, and
 every CLI error about a file names the file and what is wrong in it.
 
-The API side is a real daemon on the emulated arm; the CLI side runs `aacmm-daemon` in its own
-process on the joint angles and the parameter set exported from that daemon.
+The API side is a real daemon on the emulated arm; the CLI side runs the `aacmm-daemon` entry
+point (in this process, for speed) on the joint angles and the parameter set exported from
+that daemon.
 """
 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
+import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -18,17 +19,35 @@ import numpy as np
 import pytest
 from artefact_helpers import record, verify
 
+from aacmm_daemon.cli import main
 from aacmm_daemon.kinematics import paper_truth, probe_points
 
-CLI = [sys.executable, "-m", "aacmm_daemon"]
 SPHERE = {"kind": "sphere", "id": "S1", "center_mm": [700, 0, 100], "diameter_mm": 25.4}
 ARTICULATIONS = 3
 
 
-def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [*CLI, *args], cwd=cwd, capture_output=True, text=True, timeout=120, check=False
-    )
+@dataclass(frozen=True)
+class Done:
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+@pytest.fixture
+def cli(capsys: pytest.CaptureFixture[str]) -> Any:
+    """Run `aacmm-daemon ARGS...` in directory `cwd`; its exit code and output."""
+
+    def run(*args: str, cwd: Path) -> Done:
+        before = Path.cwd()
+        os.chdir(cwd)
+        try:
+            code = main(list(args))
+        finally:
+            os.chdir(before)
+        out, err = capsys.readouterr()
+        return Done(code, out, err)
+
+    return run
 
 
 def write_joints(path: Path, points: list[dict[str, Any]]) -> str:
@@ -57,7 +76,7 @@ def sphere_sessions(emulated: Any) -> list[int]:
 
 @pytest.mark.parametrize("hold_radius", [False, True])
 def test_l_dia_is_the_same_through_the_api_and_the_cli(
-    http: httpx.Client, sphere_sessions: list[int], tmp_path: Path, hold_radius: bool
+    http: httpx.Client, sphere_sessions: list[int], tmp_path: Path, hold_radius: bool, cli: Any
 ) -> None:
     options = {"hold_radius": True} if hold_radius else {}
     api = verify(http, "location", *sphere_sessions, **options)
@@ -95,7 +114,7 @@ def good_joints(tmp_path: Path) -> str:
 
 
 @pytest.mark.parametrize("command", ["fk", "spat", "calibrate"])
-def test_a_missing_file_is_named_with_the_reason(tmp_path: Path, command: str) -> None:
+def test_a_missing_file_is_named_with_the_reason(tmp_path: Path, command: str, cli: Any) -> None:
     nominal = str(Path(__file__).resolve().parents[2] / "aacmm_daemon" / "data" / "nominal.json")
     argv = {
         "fk": ["fk", "--parameters", nominal, "--joints", "missing.csv"],
@@ -110,7 +129,7 @@ def test_a_missing_file_is_named_with_the_reason(tmp_path: Path, command: str) -
     assert "Errno" not in done.stderr and done.stderr.count("\n") == 1
 
 
-def test_a_json_syntax_error_names_the_file_line_and_column(tmp_path: Path) -> None:
+def test_a_json_syntax_error_names_the_file_line_and_column(tmp_path: Path, cli: Any) -> None:
     (tmp_path / "p.json").write_text('{"model": "dh",\n  "joints": [1,]\n}\n')
     done = cli("verify", "spat", "--parameters", "p.json", "--joints", good_joints(tmp_path),
                cwd=tmp_path)  # fmt: skip
@@ -118,14 +137,14 @@ def test_a_json_syntax_error_names_the_file_line_and_column(tmp_path: Path) -> N
     assert "parameter file p.json, line 2, column 16: not valid JSON" in done.stderr
 
 
-def test_a_wrong_entry_names_the_file_and_the_entry(tmp_path: Path) -> None:
+def test_a_wrong_entry_names_the_file_and_the_entry(tmp_path: Path, cli: Any) -> None:
     (tmp_path / "p.json").write_text('{"joints": [], "probe_mm": [0, 0, 98]}')
     done = cli("fk", "--parameters", "p.json", "--joints", good_joints(tmp_path), cwd=tmp_path)
     assert done.returncode == 2
     assert "parameter file p.json: joints:" in done.stderr
 
 
-def test_an_unwritable_report_is_named(tmp_path: Path) -> None:
+def test_an_unwritable_report_is_named(tmp_path: Path, cli: Any) -> None:
     q_deg = np.random.default_rng(3).uniform(-180, 180, (40, 6))
     rows = np.hstack([q_deg, probe_points(paper_truth(), q_deg)])
     header = "q1_deg,q2_deg,q3_deg,q4_deg,q5_deg,q6_deg,x_mm,y_mm,z_mm"

@@ -29,6 +29,10 @@ pytestmark = pytest.mark.skipif(
 
 BLOCKS = shell_blocks()
 EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
+EXAMPLE_OPTIONS = {
+    "reference_calibration.py": "--poses 30 --validation-poses 30 --check-poses 10",
+}
+"""Fewer poses than the paper's procedure, to keep the suite short; the same code runs."""
 
 
 @pytest.fixture(scope="module")
@@ -70,13 +74,14 @@ def test_the_daemon_says_where_to_open_the_console_and_the_docs(
 @pytest.mark.parametrize("script", EXAMPLES, ids=[script.name for script in EXAMPLES])
 def test_example_script(script: Path, tmp_path: Path) -> None:
     """Each example against its own fresh daemon (an example may change the active set)."""
+    options = EXAMPLE_OPTIONS.get(script.name, "")
+    command = f'"{sys.executable}" "{script}" --url "$AACMM_URL" {options}\n'
     with fresh_daemon(tmp_path / "data") as daemon:
-        outcome = run_block(
-            Block("sh", 0, f'"{sys.executable}" "{script}" --url "$AACMM_URL"\n'),
-            daemon.url,
-            tmp_path,
-        )
+        outcome = run_block(Block("sh", 0, command), daemon.url, tmp_path)
     assert outcome.problem() is None, f"{script.name}:\n{outcome.output}\n{daemon.tail()}"
+    if script.name == "reference_calibration.py":
+        after = outcome.output.rsplit("max error after calibration:", 1)[-1].split()[0]
+        assert float(after) < 0.01, outcome.output  # mm: the encoder's resolution, not 5 mm
 
 
 def test_markers_and_languages_are_read() -> None:
