@@ -22,7 +22,7 @@ from readme_harness import (
     shell_blocks,
 )
 
-pytestmark = pytest.mark.skipif(
+needs_curl_and_jq = pytest.mark.skipif(
     shutil.which("curl") is None or shutil.which("jq") is None,
     reason="the README's examples use curl and jq (apt-get install curl jq)",
 )
@@ -51,6 +51,7 @@ def test_the_readme_has_examples_to_run() -> None:
     assert any(block.skip_reason is None for block in BLOCKS)
 
 
+@needs_curl_and_jq
 @pytest.mark.parametrize("block", BLOCKS, ids=[block.label() for block in BLOCKS])
 def test_readme_block(block: Block, readme_daemon: DaemonProcess, workdir: Path) -> None:
     if block.skip_reason is not None:
