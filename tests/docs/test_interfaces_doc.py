@@ -5,8 +5,9 @@ are in it) plus the WebSocket routes, which OpenAPI cannot describe. A route cou
 documented when the reference names it as `METHOD /path` (as in its Routes table), with the
 path written as in the schema (`/v1/sessions/{session_id}`). A command counts as documented
 when it has its own heading (### `aacmm-daemon serve`, #### `aacmm-daemon verify spat`), and an
-option when it is written as `--option` inside that command's section. The failure lists what
-is missing and where it belongs.
+option when it is written as `--option` inside that command's section. A setting counts when
+its key (`http_port`, `emulator.seed`) is written in the Configuration section. The failure
+lists what is missing and where it belongs.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from fastapi.routing import APIWebSocketRoute
 
 import aacmm_daemon.api.routes as route_package
 from aacmm_daemon.cli import build_parser
+from aacmm_daemon.settings import EmulatorSettings, Settings
 
 REFERENCE = Path(__file__).resolve().parents[2] / "docs" / "interfaces.md"
 METHODS = ("get", "post", "put", "patch", "delete")
@@ -125,6 +127,18 @@ def test_every_command_and_option_is_documented() -> None:
             if re.search(re.escape(f"`{option}") + r"[` =]", body) is None:
                 missing.append(f"  {command}: option {option} (write `{option}` in its section)")
     assert not missing, "docs/interfaces.md does not document:\n" + "\n".join(missing)
+
+
+def test_every_setting_is_documented() -> None:
+    section = sections(reference())["Configuration"]
+    keys = [name for name in Settings.model_fields if name != "emulator"]
+    keys += [f"emulator.{name}" for name in EmulatorSettings.model_fields]
+    missing = [key for key in keys if f"`{key}`" not in section]
+    assert not missing, (
+        "docs/interfaces.md does not document these settings; add a row (key, environment "
+        "variable, default, meaning) to the table under 'Configuration':\n"
+        + "\n".join(f"  `{key}`" for key in missing)
+    )
 
 
 def test_the_checks_see_what_is_missing() -> None:
