@@ -34,8 +34,8 @@ from aacmm_daemon.driver import ArmLink, PointPipeline
 from aacmm_daemon.emulator.options import EmulatorSetup
 from aacmm_daemon.emulator.port import PtyEmulator
 from aacmm_daemon.emulator.trigger_timer import TriggerTimer
-from aacmm_daemon.kinematics import ParameterSet, ParameterSetError
-from aacmm_daemon.observations_io import read_parameter_set
+from aacmm_daemon.kinematics import ParameterSet
+from aacmm_daemon.observations_io import ObservationFileError, read_parameter_set
 from aacmm_daemon.services import CalibrationService, CaptureService, ParameterService
 from aacmm_daemon.store import Store
 
@@ -67,10 +67,8 @@ def load_nominal(settings: Settings) -> ParameterSet:
         return ParameterSet.nominal()
     try:
         return read_parameter_set(path)
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DaemonError(f"nominal_parameters: cannot read {path}: {exc}") from None
-    except ParameterSetError as exc:
-        raise DaemonError(f"nominal_parameters: {path} is not a parameter set: {exc}") from None
+    except ObservationFileError as exc:
+        raise DaemonError(f"nominal_parameters: {exc}") from None
 
 
 def listen_socket(host: str, port: int) -> socket.socket:
@@ -127,6 +125,12 @@ class Daemon:
     @property
     def context(self) -> AppContext | None:
         return self._context
+
+    @property
+    def base_url(self) -> str:
+        """Where a browser on this machine reaches the API (IPv6 literals in brackets)."""
+        host = self.settings.host
+        return f"http://{f'[{host}]' if ':' in host else host}:{self.port}"
 
     def stop(self) -> None:
         """Ask the daemon to stop gracefully; safe from any thread, and before run()."""
@@ -225,7 +229,8 @@ class Daemon:
             await serving
             raise DaemonError("the HTTP server did not start (see the log above)")
         self.listening.set()
-        log.info("API listening on http://%s:%d/ (docs at /docs)", self.settings.host, self.port)
+        url = self.base_url
+        log.info("API listening on %s/ (console: %s/, API docs: %s/docs)", url, url, url)
         status = asyncio.create_task(self._announce(watchdog))
         try:
             await serving
