@@ -13,6 +13,7 @@ import numpy as np
 
 from aacmm_daemon.driver.points import Point, PointBatch
 from aacmm_daemon.kinematics import ForwardModel, ParameterSet
+from aacmm_daemon.kinematics.probe_axis import AxisModel
 from firmware_protocol.messages import ENCODER_ERROR_MASK, JOINTS
 
 SCALAR_MAX = 12
@@ -26,17 +27,21 @@ class CompensationError(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class ActiveModel:
-    """A parameter set, its id and its compiled forward model: swapped as one reference."""
+    """A parameter set, its id and its compiled forward and probe-axis models: swapped as one
+    reference, so a point's position and direction always come from the same set."""
 
     parameter_set_id: int
     parameters: ParameterSet
     model: ForwardModel
+    axis: AxisModel
 
     @classmethod
     def build(cls, parameter_set_id: int, parameters: ParameterSet) -> ActiveModel:
         if not isinstance(parameters, ParameterSet):
             raise TypeError(f"expected a ParameterSet, got {type(parameters).__name__}")
-        return cls(int(parameter_set_id), parameters, ForwardModel(parameters))
+        return cls(
+            int(parameter_set_id), parameters, ForwardModel(parameters), AxisModel(parameters)
+        )
 
 
 def encoder_error_joints(flags: int) -> list[int]:
@@ -94,13 +99,16 @@ class Compensator:
             return None, refused
         counts = samples["counts"]
         if n <= self.scalar_max:
-            point = active.model.point_deg
+            point, direction = active.model.point_deg, active.axis.ijk_deg
             angles = [self._angles_one(row) for row in counts.tolist()]
             q_deg = np.array(angles)
             xyz = np.array([point(q) for q in angles])
+            ijk = np.array([direction(q) for q in angles])
         else:
             q_deg = self.joint_angles(counts)
-            xyz = active.model.points_rad(np.radians(q_deg))
+            q_rad = np.radians(q_deg)
+            xyz = active.model.points_rad(q_rad)
+            ijk = active.axis.ijk_rad(q_rad)
         batch = PointBatch(
             active.parameter_set_id,
             samples["seq"].copy(),
@@ -110,6 +118,7 @@ class Compensator:
             q_deg,
             xyz,
             flags.copy(),
+            ijk,
         )
         return batch, refused
 
@@ -138,4 +147,5 @@ class Compensator:
             z_mm=z,
             parameter_set_id=active.parameter_set_id,
             flags=flags,
+            ijk=active.axis.ijk_deg(q),
         )

@@ -26,6 +26,8 @@ class Point:
     z_mm: float
     parameter_set_id: int
     flags: int
+    ijk: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    """Unit vector from the tip back along the probe's shank (kinematics.probe_axis)."""
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON shape of GET /v1/points/latest (plus host_time, counts and flags)."""
@@ -33,6 +35,7 @@ class Point:
             "x_mm": self.x_mm,
             "y_mm": self.y_mm,
             "z_mm": self.z_mm,
+            "ijk": list(self.ijk),
             "q_deg": list(self.q_deg),
             "seq": self.seq,
             "device_time_us": self.device_time_us,
@@ -60,9 +63,23 @@ class PointBatch:
     q_deg: np.ndarray
     xyz_mm: np.ndarray
     flags: np.ndarray
+    ijk: np.ndarray = None  # type: ignore[assignment]
+    """(N, 3) unit vectors from the tip back along the probe's shank; when a producer gives
+    none, every row is frame 6's default (0, 0, 1) — the compensation always gives it."""
 
     def __post_init__(self) -> None:
-        for name in ("seq", "device_time_us", "host_time", "counts", "q_deg", "xyz_mm", "flags"):
+        if self.ijk is None:
+            object.__setattr__(self, "ijk", np.tile((0.0, 0.0, 1.0), (self.seq.shape[0], 1)))
+        for name in (
+            "seq",
+            "device_time_us",
+            "host_time",
+            "counts",
+            "q_deg",
+            "xyz_mm",
+            "flags",
+            "ijk",
+        ):
             _frozen(getattr(self, name))
 
     def __len__(self) -> int:
@@ -80,10 +97,12 @@ class PointBatch:
             self.q_deg[index],
             self.xyz_mm[index],
             self.flags[index],
+            self.ijk[index],
         )
 
     def point(self, i: int) -> Point:
         x, y, z = self.xyz_mm[i].tolist()
+        i_, j_, k_ = self.ijk[i].tolist()
         return Point(
             seq=int(self.seq[i]),
             device_time_us=int(self.device_time_us[i]),
@@ -95,6 +114,7 @@ class PointBatch:
             z_mm=z,
             parameter_set_id=self.parameter_set_id,
             flags=int(self.flags[i]),
+            ijk=(i_, j_, k_),
         )
 
     def points(self) -> list[Point]:
@@ -109,6 +129,7 @@ class PointBatch:
                 "x_mm": p[0],
                 "y_mm": p[1],
                 "z_mm": p[2],
+                "ijk": n,
                 "q_deg": q,
                 "seq": s,
                 "device_time_us": t,
@@ -117,8 +138,9 @@ class PointBatch:
                 "counts": c,
                 "flags": f,
             }
-            for p, q, s, t, h, c, f in zip(
+            for p, n, q, s, t, h, c, f in zip(
                 xyz,
+                self.ijk.tolist(),
                 self.q_deg.tolist(),
                 self.seq.tolist(),
                 self.device_time_us.tolist(),

@@ -64,6 +64,7 @@ def point_record(
         z_mm=point.z_mm,
         parameter_set_id=point.parameter_set_id,
         flags=point.flags,
+        ijk=tuple(point.ijk),
         event_id=event_id,
         boot_id=boot_id,
         reference_mm=None if reference_mm is None else tuple(reference_mm),

@@ -18,6 +18,7 @@ import numpy as np
 
 from aacmm_daemon.kinematics import ParameterSet, identify_probe
 from aacmm_daemon.kinematics.parameters import PROBE_NAMES
+from aacmm_daemon.kinematics.probe_axis import AXIS_EXTRA, probe_axis, unit_axis
 from aacmm_daemon.services.artefacts import SEAT_KINDS
 from aacmm_daemon.services.errors import InvalidInputError, NotFoundError
 from aacmm_daemon.services.exports import joint_angles
@@ -69,15 +70,25 @@ class ProbeService:
         return probe
 
     def add(
-        self, name: str, offset_mm: Sequence[float], ball_diameter_mm: float
+        self,
+        name: str,
+        offset_mm: Sequence[float],
+        ball_diameter_mm: float,
+        axis: Sequence[float] | None = None,
     ) -> tuple[Probe, bool, ParameterRecord | None]:
         """Add a probe or update the one of that name: (probe, created, new active set).
 
-        Updating the active probe re-activates it, so the live geometry keeps matching it.
+        ``axis`` is the stylus direction in frame 6 from the arm towards the tip (normalised
+        here; None: frame 6's z axis). Updating the active probe re-activates it, so the live
+        geometry keeps matching it.
         """
+        try:
+            unit = None if axis is None else unit_axis(axis)
+        except ValueError as exc:
+            raise InvalidInputError(f"probe {name!r}: {exc}") from None
         with self._lock:
             existing = self._store.probe(name)
-            probe = self._store.add_probe(name, offset_mm, ball_diameter_mm)
+            probe = self._store.add_probe(name, offset_mm, ball_diameter_mm, unit)
             record = self._switch(probe) if probe.active else None
         return probe, existing is None, record
 
@@ -93,10 +104,13 @@ class ProbeService:
 
     def _switch(self, probe: Probe) -> ParameterRecord:
         base_id, base = self._parameters.active()
-        if np.array_equal(base.probe_mm, probe.offset_mm):
+        axis = unit_axis(probe.axis)
+        if np.array_equal(base.probe_mm, probe.offset_mm) and probe_axis(base) == axis:
             return self._parameters.record(base_id)
         derived = with_probe(base, probe.offset_mm).with_extras(
-            name=f"set {base_id} with probe {probe.name}", probe=probe.name
+            name=f"set {base_id} with probe {probe.name}",
+            probe=probe.name,
+            **{AXIS_EXTRA: list(axis)},
         )
         record = self._parameters.add(
             derived,
@@ -133,7 +147,7 @@ class ProbeService:
         base_id, base = self._parameters.active()
         result = identify_probe(with_probe(base, probe.offset_mm), joint_angles(points))
         offset = tuple(float(v) for v in result.probe_mm)
-        _, _, switched = self.add(name, offset, probe.ball_diameter_mm)
+        _, _, switched = self.add(name, offset, probe.ball_diameter_mm, probe.axis)
         record = self.activate(name).parameter_set if activate else switched
         return ProbeCalibrationOutcome(
             probe=self.probe(name),

@@ -126,6 +126,14 @@ MIGRATIONS: tuple[Migration, ...] = (
             )""",
         ),
     ),
+    Migration(
+        3,
+        "probe direction: ijk of every captured point, the axis of every probe (JSON, nullable)",
+        (
+            "ALTER TABLE points ADD COLUMN ijk TEXT",
+            "ALTER TABLE probes ADD COLUMN axis TEXT",
+        ),
+    ),
 )
 
 

@@ -10,12 +10,13 @@ import sqlite3
 from collections.abc import Callable
 
 from aacmm_daemon.store.records import Probe
+from aacmm_daemon.store.values import dump_json, load_json
 
 Clock = Callable[[], float]
 
 _ACTIVE_ID = "(SELECT probe_id FROM active_probe WHERE slot = 1)"
 _COLUMNS = f"""id, name, offset_x_mm, offset_y_mm, offset_z_mm, ball_diameter_mm, created,
-    updated, coalesce(id = {_ACTIVE_ID}, 0) AS active"""
+    updated, coalesce(id = {_ACTIVE_ID}, 0) AS active, axis"""
 
 
 def _probe(row: sqlite3.Row | None) -> Probe | None:
@@ -29,6 +30,7 @@ def _probe(row: sqlite3.Row | None) -> Probe | None:
         created=row["created"],
         updated=row["updated"],
         active=bool(row["active"]),
+        **({} if row["axis"] is None else {"axis": tuple(load_json(row["axis"]))}),
     )
 
 
@@ -38,20 +40,22 @@ def add_probe(
     name: str,
     offset_mm: tuple[float, ...],
     ball_diameter_mm: float,
+    axis: tuple[float, ...] | None = None,
 ) -> Probe:
     """Adding a name that exists updates that probe in place (it keeps its id and selection)."""
     now = clock()
     conn.execute(
         """INSERT INTO probes (name, offset_x_mm, offset_y_mm, offset_z_mm, ball_diameter_mm,
-                               created, updated)
-           VALUES (?, ?, ?, ?, ?, ?, ?)
+                               created, updated, axis)
+           VALUES (?, ?, ?, ?, ?, ?, ?, ?)
            ON CONFLICT (name) DO UPDATE SET
                offset_x_mm = excluded.offset_x_mm,
                offset_y_mm = excluded.offset_y_mm,
                offset_z_mm = excluded.offset_z_mm,
                ball_diameter_mm = excluded.ball_diameter_mm,
-               updated = excluded.updated""",
-        (name, *offset_mm, ball_diameter_mm, now, now),
+               updated = excluded.updated,
+               axis = excluded.axis""",
+        (name, *offset_mm, ball_diameter_mm, now, now, None if axis is None else dump_json("axis", axis)),
     )
     return get_probe(conn, name)  # type: ignore[return-value]
 

@@ -68,6 +68,8 @@ class PointRecord(_Record):
     reference_mm: tuple[float, ...] | None = None
     note: str | None = None
     flags: int = 0
+    ijk: tuple[float, ...] | None = None
+    """Probe direction (unit, tip towards the arm); None for points stored without one."""
 
     def __post_init__(self) -> None:
         if self.source not in POINT_SOURCES:
@@ -91,6 +93,7 @@ class PointRecord(_Record):
             else values.vector("reference_mm", self.reference_mm, 3),
             "note": values.optional_text("note", self.note),
             "flags": values.integer("flags", self.flags),
+            "ijk": None if self.ijk is None else values.vector("ijk", self.ijk, 3),
         }
         for name, value in checked.items():
             object.__setattr__(self, name, value)
@@ -187,3 +190,5 @@ class Probe(_Record):
     created: float
     updated: float
     active: bool
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    """Stylus direction in frame 6, from the arm towards the tip (unit)."""

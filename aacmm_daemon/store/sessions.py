@@ -25,7 +25,7 @@ _RECORD_FIELDS = tuple(f.name for f in dataclasses.fields(PointRecord))
 
 _POINT_COLUMNS = """id, session_id, source, event_id, boot_id, seq, counts, q_deg,
     device_time_us, host_time, x_mm, y_mm, z_mm, parameter_set_id, flags, reference_mm,
-    note, created"""
+    note, created, ijk"""
 
 
 def _session(row: sqlite3.Row | None) -> Session | None:
@@ -44,6 +44,7 @@ def _session(row: sqlite3.Row | None) -> Session | None:
 
 def _point(row: sqlite3.Row) -> StoredPoint:
     reference = load_json(row["reference_mm"])
+    ijk = load_json(row["ijk"])
     return StoredPoint(
         id=row["id"],
         session_id=row["session_id"],
@@ -63,6 +64,7 @@ def _point(row: sqlite3.Row) -> StoredPoint:
         reference_mm=None if reference is None else tuple(reference),
         note=row["note"],
         created=row["created"],
+        ijk=None if ijk is None else tuple(ijk),
     )
 
 
@@ -130,8 +132,8 @@ def _insert(
     cursor = conn.execute(
         """INSERT INTO points (session_id, source, event_id, boot_id, seq, counts, q_deg,
                device_time_us, host_time, x_mm, y_mm, z_mm, parameter_set_id, flags,
-               reference_mm, note, created)
-           VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)""",
+               reference_mm, note, created, ijk)
+           VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)""",
         (
             session_id,
             record.source,
@@ -150,6 +152,7 @@ def _insert(
             reference,
             record.note,
             created,
+            None if record.ijk is None else dump_json("ijk", record.ijk),
         ),
     )
     fields = {name: getattr(record, name) for name in _RECORD_FIELDS}

@@ -322,8 +322,14 @@ class Store:
 
     # Probes
 
-    def add_probe(self, name: str, offset_mm: Sequence[float], ball_diameter_mm: float) -> Probe:
-        """Add a probe, or update the one of that name."""
+    def add_probe(
+        self,
+        name: str,
+        offset_mm: Sequence[float],
+        ball_diameter_mm: float,
+        axis: Sequence[float] | None = None,
+    ) -> Probe:
+        """Add a probe, or update the one of that name (axis None: frame 6's z axis)."""
         diameter = values.real("ball_diameter_mm", ball_diameter_mm)
         if diameter < 0:
             raise InvalidRecordError(f"ball_diameter_mm must not be negative, got {diameter}")
@@ -333,6 +339,7 @@ class Store:
             values.text("name", name),
             values.vector("offset_mm", offset_mm, 3),
             diameter,
+            None if axis is None else values.vector("axis", axis, 3),
         )
 
     def probes(self) -> list[Probe]:

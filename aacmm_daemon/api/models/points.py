@@ -25,6 +25,12 @@ class LivePoint(Response):
     x_mm: float = Field(description="probe tip x in mm")
     y_mm: float = Field(description="probe tip y in mm")
     z_mm: float = Field(description="probe tip z in mm")
+    ijk: Vector3 | None = Field(
+        default=None,
+        description="unit vector from the probe tip back along its shank towards the arm, in "
+        "the base frame (I++ DME's IJK: it points out of the material); null only for points "
+        "stored before the daemon reported it",
+    )
     q_deg: Joints6
     seq: int = Field(description="the SAMPLE frame's sequence number (0..255)")
     device_time_us: int = Field(description="device clock at the sample, in microseconds")

@@ -51,7 +51,9 @@ def save_probe(body: ProbeCreate, context: Context, response: Response) -> objec
     """Add a probe, or update the probe of that name (201 when added, 200 when updated).
 
     Updating the ACTIVE probe re-activates it, so live points use the new offset at once."""
-    probe, created, record = context.probes.add(body.name, body.offset_mm, body.ball_diameter_mm)
+    probe, created, record = context.probes.add(
+        body.name, body.offset_mm, body.ball_diameter_mm, body.axis
+    )
     if not created:
         response.status_code = 200
     return {
