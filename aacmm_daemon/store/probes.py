@@ -55,7 +55,7 @@ def add_probe(
                ball_diameter_mm = excluded.ball_diameter_mm,
                updated = excluded.updated,
                axis = excluded.axis""",
-        (name, *offset_mm, ball_diameter_mm, now, now, None if axis is None else dump_json("axis", axis)),
+        (name, *offset_mm, ball_diameter_mm, now, now, axis and dump_json("axis", axis)),
     )
     return get_probe(conn, name)  # type: ignore[return-value]
 

@@ -27,7 +27,8 @@ class LivePoint(Response):
     z_mm: float = Field(description="probe tip z in mm")
     ijk: Vector3 | None = Field(
         default=None,
-        description="unit vector from the probe tip back along its shank towards the arm, in "
+        description="unit vector (dimensionless) from the probe tip back along its shank "
+        "towards the arm, in "
         "the base frame (I++ DME's IJK: it points out of the material); null only for points "
         "stored before the daemon reported it",
     )

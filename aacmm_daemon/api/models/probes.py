@@ -32,8 +32,8 @@ class ProbeCreate(RequestBody):
     ball_diameter_mm: DiameterIn = Field(description="probe ball diameter, mm (0: a point probe)")
     axis: Vector3In | None = Field(
         default=None,
-        description="stylus direction in the frame of joint 6, from the arm towards the tip "
-        "(normalised; default [0, 0, 1], frame 6's z axis). Points report ijk = the opposite "
+        description="stylus direction (dimensionless) in the frame of joint 6, from the arm "
+        "towards the tip (normalised; default [0, 0, 1], frame 6's z axis). Points report ijk = the opposite "
         "direction in the base frame",
     )
 
@@ -43,7 +43,9 @@ class ProbeModel(Response):
     name: str
     offset_mm: Vector3 = Field(description="ball centre in frame 6, mm")
     ball_diameter_mm: float = Field(description="mm")
-    axis: Vector3 = Field(description="stylus direction in frame 6, arm towards tip (unit)")
+    axis: Vector3 = Field(
+        description="stylus direction in frame 6, arm towards tip (unit vector, dimensionless)"
+    )
     created: float = Field(description="unix seconds")
     updated: float = Field(description="unix seconds")
     active: bool = Field(description="whether live points are computed with this probe")
