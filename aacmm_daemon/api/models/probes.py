@@ -33,8 +33,8 @@ class ProbeCreate(RequestBody):
     axis: Vector3In | None = Field(
         default=None,
         description="stylus direction (dimensionless) in the frame of joint 6, from the arm "
-        "towards the tip (normalised; default [0, 0, 1], frame 6's z axis). Points report ijk = the opposite "
-        "direction in the base frame",
+        "towards the tip (normalised; default [0, 0, 1], frame 6's z axis). Points report "
+        "ijk = the opposite direction in the base frame",
     )
 
 
