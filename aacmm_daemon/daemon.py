@@ -34,6 +34,7 @@ from aacmm_daemon.driver import ArmLink, PointPipeline
 from aacmm_daemon.emulator.options import EmulatorSetup
 from aacmm_daemon.emulator.port import PtyEmulator
 from aacmm_daemon.emulator.trigger_timer import TriggerTimer
+from aacmm_daemon.inspection import InspectionLinks
 from aacmm_daemon.kinematics import ParameterSet, ParameterSetError
 from aacmm_daemon.observations_io import read_parameter_set
 from aacmm_daemon.services import CalibrationService, CaptureService, ParameterService
@@ -122,6 +123,7 @@ class Daemon:
         self._stop_requested = threading.Event()
         self._loop_beat = time.monotonic()
         self.port: int | None = None
+        self.inspection: InspectionLinks | None = None
         self.listening = threading.Event()
 
     @property
@@ -224,6 +226,16 @@ class Daemon:
         if not server.started:
             await serving
             raise DaemonError("the HTTP server did not start (see the log above)")
+        self.inspection = inspection = InspectionLinks(self.settings, self._context)
+        try:
+            await inspection.start()
+        except OSError as exc:
+            server.should_exit = True
+            await serving
+            raise DaemonError(
+                f"cannot serve I++ DME on {self.settings.ippdme_host}:"
+                f"{self.settings.ippdme_port}: {exc.strerror or exc}"
+            ) from None
         self.listening.set()
         log.info("API listening on http://%s:%d/ (docs at /docs)", self.settings.host, self.port)
         status = asyncio.create_task(self._announce(watchdog))
@@ -231,6 +243,7 @@ class Daemon:
             await serving
         finally:
             status.cancel()
+            await inspection.close()
             self._loop = None
 
     @staticmethod

@@ -163,6 +163,15 @@ class Settings(BaseSettings):
     """Sample rate requested from the arm, Hz."""
     log_level: str = DEFAULT_LOG_LEVEL
     """DEBUG, INFO, WARNING, ERROR or CRITICAL."""
+    ippdme_port: Port | None = None
+    """TCP port of the I++ DME server (the standard is 1294); None: no I++ server."""
+    ippdme_allow: Annotated[list[str], NoDecode] = Field(default_factory=list)
+    """I++ clients allowed besides loopback: addresses or networks (10.0.0.5, 10.0.0.0/24)."""
+    ippdme_host: str = "127.0.0.1"
+    """Address the I++ DME server listens on; anything but loopback requires ippdme_allow."""
+    point_outputs: Annotated[list[str], NoDecode] = Field(default_factory=list)
+    """Generic point outputs: tcp://host:port (connect), tcp-listen://host:port, or a serial
+    device; ?ijk=1 appends I,J,K to each X,Y,Z line."""
 
     @classmethod
     def settings_customise_sources(
@@ -221,10 +230,47 @@ class Settings(BaseSettings):
             )
         return value
 
-    @field_validator("cors_origins", mode="before")
+    @field_validator("cors_origins", "ippdme_allow", "point_outputs", mode="before")
     @classmethod
     def _origins_from_text(cls, value: object) -> object:
         return _list_from_text(value)
+
+    @field_validator("ippdme_allow")
+    @classmethod
+    def _allow_addresses(cls, value: list[str]) -> list[str]:
+        for entry in value:
+            try:
+                ipaddress.ip_network(entry, strict=False)
+            except ValueError:
+                raise ValueError(
+                    f"{entry!r} is not an IP address or network (10.0.0.5, 10.0.0.0/24)"
+                ) from None
+        return value
+
+    @field_validator("point_outputs")
+    @classmethod
+    def _output_targets(cls, value: list[str]) -> list[str]:
+        from aacmm_daemon.point_outputs import parse_target
+
+        for text in value:
+            parse_target(text)  # an OutputError is a ValueError with the explanation
+        return value
+
+    @field_validator("ippdme_host", mode="after")
+    @classmethod
+    def _allow_for_network(cls, value: str, info: ValidationInfo) -> str:
+        value = value.strip()
+        if not value:
+            raise ValueError("must not be empty")
+        allow = info.data.get("ippdme_allow", [None])
+        if not allow and not _is_loopback(value):
+            raise ValueError(
+                f"{value!r} is not a loopback address and ippdme_allow is empty: I++ DME "
+                "has no authentication, so list the inspection PCs allowed to connect "
+                "(ippdme_allow, AACMM_IPPDME_ALLOW=10.0.0.5 or --ippdme-allow) or listen "
+                "on 127.0.0.1"
+            )
+        return value
 
     @field_validator("cors_origins")
     @classmethod

@@ -59,6 +59,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="FILE", help="TOML config file")
     parser.add_argument("--baudrate", type=int, metavar="BPS", help="serial speed (921600)")
     parser.add_argument("--log-level", metavar="LEVEL", help="DEBUG, INFO, WARNING or ERROR")
+    inspection = parser.add_argument_group("inspection software (I++ DME, generic point output)")
+    inspection.add_argument(
+        "--ippdme-port", type=int, metavar="PORT", help="serve I++ DME on PORT (standard: 1294)"
+    )
+    inspection.add_argument(
+        "--ippdme-host", metavar="ADDRESS", help="address of the I++ server (default 127.0.0.1)"
+    )
+    inspection.add_argument(
+        "--ippdme-allow",
+        action="append",
+        metavar="ADDRESS",
+        help="an I++ client allowed besides loopback (address or network; repeatable)",
+    )
+    inspection.add_argument(
+        "--point-output",
+        action="append",
+        metavar="TARGET",
+        help="send X,Y,Z per probe trigger to tcp://HOST:PORT (connect), "
+        "tcp-listen://HOST:PORT or a serial device; ?ijk=1 adds I,J,K (repeatable)",
+    )
     group = parser.add_argument_group("emulator options (with --emulator, as for `emulate`)")
     add_emulator_arguments(group)
     # None marks "not given", so the config file and environment are not overridden.
@@ -80,6 +100,10 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
         "data_dir": args.data_dir,
         "baudrate": args.baudrate,
         "log_level": args.log_level,
+        "ippdme_port": args.ippdme_port,
+        "ippdme_host": args.ippdme_host,
+        "ippdme_allow": args.ippdme_allow,
+        "point_outputs": args.point_output,
         "emulator": emulator,
     }
 

@@ -1,0 +1,69 @@
+"""The daemon's `Machine`: the probe library for tools, the pipeline's latest point for the
+live position."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from aacmm_daemon.ippdme.machine import Hit, MachineError, Tool
+from aacmm_daemon.services.errors import NotFoundError, ServiceError
+from aacmm_daemon.store import ConflictError, StoreError
+
+if TYPE_CHECKING:
+    from aacmm_daemon.driver import Point, PointPipeline
+    from aacmm_daemon.services import ProbeService
+
+ACTIVE_TOOL_TTL_S = 1.0
+"""How long the active probe read from the store is trusted (a probe activated through the
+HTTP API reaches I++ hits within this; one activated through I++ at once)."""
+
+
+def hit_of(point: Point) -> Hit:
+    return Hit((point.x_mm, point.y_mm, point.z_mm), tuple(point.ijk))  # type: ignore[arg-type]
+
+
+class ArmMachine:
+    def __init__(
+        self,
+        probes: ProbeService,
+        pipeline: PointPipeline,
+        stale_s: float,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self._probes = probes
+        self._pipeline = pipeline
+        self._stale_s = stale_s
+        self._clock = clock
+        self._active: tuple[float, Tool | None] | None = None
+
+    def tools(self) -> list[Tool]:
+        return [Tool(p.name, p.ball_diameter_mm / 2.0) for p in self._probes.probes()]
+
+    def active_tool(self) -> Tool | None:
+        cached = self._active
+        now = self._clock()
+        if cached is not None and now - cached[0] < ACTIVE_TOOL_TTL_S:
+            return cached[1]
+        probe = self._probes.active()
+        tool = None if probe is None else Tool(probe.name, probe.ball_diameter_mm / 2.0)
+        self._active = (now, tool)
+        return tool
+
+    def change_tool(self, name: str) -> Tool:
+        try:
+            probe = self._probes.activate(name).probe
+        except NotFoundError:
+            raise KeyError(name) from None
+        except (ConflictError, ServiceError, StoreError) as exc:
+            raise MachineError(str(exc)) from None
+        tool = Tool(probe.name, probe.ball_diameter_mm / 2.0)
+        self._active = (self._clock(), tool)
+        return tool
+
+    def position(self) -> Hit | None:
+        point = self._pipeline.latest()
+        if point is None or time.time() - point.host_time > self._stale_s:
+            return None
+        return hit_of(point)
