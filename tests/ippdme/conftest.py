@@ -1,0 +1,8 @@
+"""Pure tests of the I++ DME protocol: no socket, a fake machine."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
