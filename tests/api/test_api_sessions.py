@@ -54,11 +54,11 @@ def test_captured_points_carry_everything(
     assert session_id in [s["id"] for s in sessions]
 
 
-def test_csv_is_the_observations_file_of_referenced_points(
+def test_observations_is_the_calibration_file_of_referenced_points(
     http: httpx.Client, captured: tuple[int, list[dict[str, Any]]]
 ) -> None:
     session_id, points = captured
-    response = http.get(f"/v1/sessions/{session_id}/points", params={"format": "csv"})
+    response = http.get(f"/v1/sessions/{session_id}/points", params={"format": "observations"})
     assert response.headers["content-type"].startswith("text/csv")
     lines = response.text.splitlines()
     assert lines[0] == "q1_deg,q2_deg,q3_deg,q4_deg,q5_deg,q6_deg,x_mm,y_mm,z_mm"

@@ -10,7 +10,7 @@ from enum import StrEnum
 from typing import Annotated
 
 from fastapi import APIRouter, Body, Query
-from fastapi.responses import PlainTextResponse, Response
+from fastapi.responses import Response
 
 from aacmm_daemon.api.dependencies import Context
 from aacmm_daemon.api.models.points import CapturedPoint, CaptureRequest, NoteUpdate, PointList
@@ -18,7 +18,15 @@ from aacmm_daemon.api.models.sessions import SessionCreate, SessionList, Session
 from aacmm_daemon.api.problems import Problem
 from aacmm_daemon.services import NotFoundError
 from aacmm_daemon.services.artefacts import complete_artefact
-from aacmm_daemon.services.exports import observations_csv, points_ply, recompute
+from aacmm_daemon.services.exports import (
+    joints_csv,
+    measured_csv,
+    observations_csv,
+    points_asc,
+    points_ply,
+    recompute,
+    with_directions,
+)
 from aacmm_daemon.store import Session, StoredPoint
 
 router = APIRouter(prefix="/v1/sessions", tags=["sessions"])
@@ -29,7 +37,19 @@ NOT_FOUND = {404: {"model": Problem, "description": "no such session or point"}}
 class ExportFormat(StrEnum):
     json = "json"
     csv = "csv"
+    observations = "observations"
+    joints = "joints"
+    asc = "asc"
     ply = "ply"
+
+
+EXPORT_FILES = {
+    ExportFormat.csv: ("text/csv", "csv"),
+    ExportFormat.observations: ("text/csv", "observations.csv"),
+    ExportFormat.joints: ("text/csv", "joints.csv"),
+    ExportFormat.asc: ("text/plain", "asc"),
+    ExportFormat.ply: ("application/x-ply", "ply"),
+}
 
 
 def _session(context: Context, session_id: int) -> Session:
@@ -111,10 +131,13 @@ def capture_point(
     responses={
         **NOT_FOUND,
         200: {
-            "description": "JSON {'points': [...]}; with format=csv the observations CSV "
+            "description": "JSON {'points': [...]}; format=csv: the measured points "
+            "(x_mm,y_mm,z_mm,i,j,k,q1_deg..q6_deg); format=observations: the observations CSV "
             "(q1_deg..q6_deg,x_mm,y_mm,z_mm with the REFERENCE coordinates; points without "
-            "a reference are left out); with format=ply an ASCII PLY of the measured points",
-            "content": {"text/csv": {}, "application/x-ply": {}},
+            "a reference are left out); format=joints: q1_deg..q6_deg of every point (what "
+            "`aacmm-daemon verify` reads); format=asc: 'X Y Z I J K' lines; format=ply: an "
+            "ASCII PLY of the measured points with the probe direction as normal",
+            "content": {"text/csv": {}, "text/plain": {}, "application/x-ply": {}},
         },
     },
 )
@@ -122,7 +145,8 @@ def list_points(
     session_id: int,
     context: Context,
     export: Annotated[
-        ExportFormat, Query(alias="format", description="json, csv or ply")
+        ExportFormat,
+        Query(alias="format", description="json, csv, observations, joints, asc or ply"),
     ] = ExportFormat.json,
     parameters: Annotated[
         int | None,
@@ -134,21 +158,26 @@ def list_points(
     points = _points(context, session_id)
     if parameters is not None:
         points = recompute(points, parameters, context.parameters.parameter_set(parameters))
-    if export is ExportFormat.csv:
-        return PlainTextResponse(
-            observations_csv(points),
-            media_type="text/csv",
-            headers={"Content-Disposition": f'inline; filename="session-{session_id}.csv"'},
-        )
+    if export is ExportFormat.json:
+        return {"points": [p.to_dict() for p in points]}
+    points = with_directions(points, context.parameters.parameter_set)
     if export is ExportFormat.ply:
         ids = {p.parameter_set_id for p in points}
         comment = f"aacmm-daemon session {session_id}, mm, parameter sets {sorted(ids)}"
-        return Response(
-            points_ply(points, comment),
-            media_type="application/x-ply",
-            headers={"Content-Disposition": f'inline; filename="session-{session_id}.ply"'},
-        )
-    return {"points": [p.to_dict() for p in points]}
+        chunks = points_ply(points, comment)
+    else:
+        chunks = {
+            ExportFormat.csv: measured_csv,
+            ExportFormat.observations: observations_csv,
+            ExportFormat.joints: joints_csv,
+            ExportFormat.asc: points_asc,
+        }[export](points)
+    media_type, extension = EXPORT_FILES[export]
+    return Response(
+        "".join(chunks),
+        media_type=media_type,
+        headers={"Content-Disposition": f'inline; filename="session-{session_id}.{extension}"'},
+    )
 
 
 @router.get("/{session_id}/points/{point_id}", response_model=CapturedPoint, responses=NOT_FOUND)
