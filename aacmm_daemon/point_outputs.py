@@ -141,6 +141,13 @@ class PointOutput:
         if self._serial is not None:
             await asyncio.to_thread(self._serial.stop)
 
+    @property
+    def connected(self) -> bool:
+        """Whether a trigger now would be sent somewhere."""
+        if self._serial is not None:
+            return self._serial.is_open
+        return bool(self._writers)
+
     def on_position(self, point: Point) -> None:
         """Only triggers are sent."""
 
@@ -221,6 +228,10 @@ class _SerialWriter:
         with contextlib.suppress(queue.Full):
             self._lines.put_nowait(None)
         self._thread.join(5.0)
+
+    @property
+    def is_open(self) -> bool:
+        return self._open.is_set()
 
     def offer(self, line: bytes) -> bool:
         if not self._open.is_set():
