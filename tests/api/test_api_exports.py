@@ -10,7 +10,7 @@ from typing import Any
 import httpx
 import numpy as np
 import pytest
-from api_helpers import move_to
+from api_helpers import move_to, wait_for_point
 
 from aacmm_daemon.kinematics import ParameterSet, probe_poses
 from aacmm_daemon.observations_io import read_joints
@@ -105,3 +105,19 @@ def test_points_stored_without_a_direction_get_the_one_of_their_set() -> None:
     )  # fmt: skip
     [filled] = with_directions([old], {7: parameters}.__getitem__)
     assert np.allclose(filled.ijk, -probe_poses(parameters, [q])[0, :3, 2], atol=1e-12)
+
+
+def test_a_probe_axis_from_the_library_turns_ijk(http: httpx.Client) -> None:
+    """A stylus along frame 6's x axis: ijk is minus frame 6's x axis in the base frame."""
+    body = {"name": "side", "offset_mm": [40.0, 0.0, 60.0], "ball_diameter_mm": 3.0}
+    response = http.post("/v1/probes", json={**body, "axis": [2.0, 0.0, 0.0]})
+    assert response.status_code == 201, response.text
+    assert response.json()["probe"]["axis"] == [1.0, 0.0, 0.0]
+    activated = http.post("/v1/probes/side/activate").json()["parameter_set"]
+    move_to(http, POSES[1])
+    latest = wait_for_point(http, POSES[1], parameter_set_id=activated["id"])
+    parameters = ParameterSet.from_dict(activated["parameters"])
+    expected = -probe_poses(parameters, [latest["q_deg"]])[0, :3, 0]
+    assert np.allclose(latest["ijk"], expected, atol=1e-9)
+    bad = http.post("/v1/probes", json={**body, "axis": [0.0, 0.0, 0.0]})
+    assert bad.status_code == 422
