@@ -24,6 +24,7 @@ from aacmm_daemon.ippdme.errors import (
     NO_SUCH_DAEMON,
     OUT_OF_RANGE,
     THETA_OUT_OF_RANGE,
+    TOOL_NOT_DEFINED,
     TOOL_NOT_FOUND,
     UNABLE_TO_MOVE,
     DmeError,
@@ -35,6 +36,7 @@ from aacmm_daemon.ippdme.reports import (
     POSITION_ITEMS,
     format_items,
     number,
+    numbers,
     report_items,
 )
 from aacmm_daemon.ippdme.syntax import Command, Enum, EventTag, Property, Text
@@ -289,8 +291,21 @@ def get_prop(state: SessionState, cmd: Command) -> Result:
         if not isinstance(arg, Property) or arg.values:
             raise DmeError(INCORRECT_ARGUMENTS, cmd.method)
         tool, path = _pointer(state, arg, cmd.method)
-        parts.append(f"{arg.name}({state.tools.get(tool, path, cmd.method)})")
+        if path == ["Alignment"]:
+            parts.append(f"{arg.name}({_alignment(state, arg.name, cmd.method)})")
+        else:
+            parts.append(f"{arg.name}({state.tools.get(tool, path, cmd.method)})")
     return [", ".join(parts)]
+
+
+def _alignment(state: SessionState, name: str, method: str) -> str:
+    """The active tool's shaft direction now (away from the surface, as in AlignTool): the
+    live point's ijk in the selected coordinate system."""
+    if name != "Tool.Alignment":
+        raise DmeError(BAD_ARGUMENT, method)
+    if state.machine.active_tool() is None:
+        raise DmeError(TOOL_NOT_DEFINED, method)
+    return numbers(state.csy.direction(position(state, method).ijk))
 
 
 def set_prop(state: SessionState, cmd: Command) -> Result:

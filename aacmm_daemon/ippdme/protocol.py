@@ -15,6 +15,7 @@ changes nothing else.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 
@@ -32,6 +33,8 @@ from aacmm_daemon.ippdme.errors import (
 from aacmm_daemon.ippdme.machine import Hit, Machine
 from aacmm_daemon.ippdme.reports import DEFAULT_HIT_REPORT, format_items
 from aacmm_daemon.ippdme.syntax import SERVER_TAG, Command, SyntaxFault, parse_command
+
+log = logging.getLogger(__name__)
 
 DME_VERSION = "1.4"
 """What GetDMEVersion reports: this server follows I++ DME 1.4.3."""
@@ -80,6 +83,9 @@ class ProtocolSession:
             result = self._execute(command)
         except DmeError as exc:
             result = [exc]
+        except Exception:  # a fault of this server must not end the client's connection
+            log.exception("I++ command %r failed", line)
+            result = [DmeError(ERROR_PROCESSING, command.method)]
         for item in result:
             if isinstance(item, DmeError):
                 lines.append(self._error(command.tag, item, command.method))

@@ -63,7 +63,7 @@ class ToolProperties:
 
     def get(self, tool: Tool | None, path: list[str], method: str) -> str:
         """The value text of Tool.<path>() for `tool` (None: no tool defined)."""
-        if path in (["Name"],):
+        if path in (["Name"], ["Id"]):  # a probe's name is its unique id in the library
             return f'"{tool.name if tool else "UnDefTool"}"'
         if tool is None:
             raise DmeError(TOOL_NOT_DEFINED, method)

@@ -212,6 +212,10 @@ def test_tools_from_the_library(client: Client) -> None:
     assert client.ok("EnumProp(Tool.PtMeasPar())")[0] == '"Speed", "Number"'
     assert '"Approach.Def", "Number"' in client.ok("EnumAllProp(Tool.PtMeasPar())")
     assert client.ok("GetErrorInfo(513)") == ['"Daemon does not exist"']
+    assert client.ok("GetProp(Tool.Alignment(), Tool.Id())") == [
+        'Tool.Alignment(0.000000, 0.000000, 1.000000), Tool.Id("ball3")'
+    ]
+    assert client.error("GetProp(FoundTool.Alignment())") == [509]
 
 
 def _euler(theta: float, psi: float, phi: float) -> np.ndarray:
@@ -251,3 +255,11 @@ def test_coordinate_systems_chain(client: Client) -> None:
 def test_no_live_point_is_a_controller_failure(client: Client) -> None:
     client.machine.hit = None
     assert client.error("Get(X())") == [503]
+
+
+def test_a_fault_inside_the_server_is_an_error_response(client: Client) -> None:
+    client.machine.hit = Hit((float("nan"), 0.0, 0.0), (0.0, 0.0, 1.0))
+    assert client.error("Get(X())") == [511]
+    client.ok("ClearAllErrors()")
+    client.ok("EnableUser()")
+    assert codes(client.protocol.hit(client.machine.hit, 1.0, client.now, False)) == [511]
