@@ -69,17 +69,39 @@ class AxisModel:
         return x, y, z
 
     def ijk_rad(self, q_rad: np.ndarray) -> np.ndarray:
-        """(N, 6) radians -> (N, 3) unit vectors."""
+        """(N, 6) radians -> (N, 3) unit vectors; in place on three rows, like the forward
+        model's point path."""
         q = np.asarray(q_rad, dtype=float)
         phi = q.T + np.asarray(self._theta)[:, None]
         cos, sin = np.cos(phi), np.sin(phi)
         n = q.shape[0]
-        x = np.full(n, self._axis[0])
-        y = np.full(n, self._axis[1])
-        z = np.full(n, self._axis[2])
-        for i in range(JOINTS - 1, -1, -1):
+        out = np.empty((3, n))
+        x, y, z = out
+        last = JOINTS - 1
+        # The last joint acts on the constant axis: fold its alpha rotation into scalars.
+        ax, ay, az = self._axis
+        ca, sa = self._ca[last], self._sa[last]
+        ky, kz = ca * ay - sa * az, sa * ay + ca * az
+        np.multiply(cos[last], ax, out=x)
+        x -= sin[last] * ky
+        np.multiply(sin[last], ax, out=y)
+        y += cos[last] * ky
+        z.fill(kz)
+        wx, wy, tmp = np.empty(n), np.empty(n), np.empty(n)
+        for i in range(last - 1, -1, -1):
             ca, sa = self._ca[i], self._sa[i]
-            y, z = ca * y - sa * z, sa * y + ca * z
+            wx[:] = x
+            np.multiply(y, ca, out=wy)
+            np.multiply(z, sa, out=tmp)
+            wy -= tmp
+            np.multiply(y, sa, out=tmp)
+            z *= ca
+            z += tmp
             c, s = cos[i], sin[i]
-            x, y = c * x - s * y, s * x + c * y
-        return np.stack((x, y, z), axis=1)
+            np.multiply(c, wx, out=x)
+            np.multiply(s, wy, out=tmp)
+            x -= tmp
+            np.multiply(s, wx, out=y)
+            np.multiply(c, wy, out=tmp)
+            y += tmp
+        return out.T

@@ -46,3 +46,26 @@ def test_bad_axes_are_refused() -> None:
     with pytest.raises(ValueError):
         unit_axis((1.0, float("nan"), 0.0))
     assert unit_axis((0.0, 3.0, 4.0)) == pytest.approx((0.0, 0.6, 0.8))
+
+
+def test_compensation_gives_every_point_its_direction() -> None:
+    """Batched path, scalar path and trigger path agree with the pose's rotation."""
+    from aacmm_daemon.driver import ActiveModel, Compensator
+    from firmware_protocol import SAMPLE_RECORD
+
+    cpr = 1 << 24
+    params = paper_truth().with_extras(**{AXIS_EXTRA: [0.0, 1.0, 1.0]})
+    active = ActiveModel.build(3, params)
+    compensator = Compensator((cpr,) * 6)
+    for n in (3, 200):  # below and above the scalar path's limit
+        records = np.zeros(n, dtype=SAMPLE_RECORD)
+        records["counts"] = np.random.default_rng(n).integers(0, cpr, size=(n, 6))
+        batch, refused = compensator.batch(records, np.zeros(n, np.int64), np.zeros(n), active)
+        assert batch is not None and refused == 0
+        rotation = probe_poses(params, batch.q_deg)[:, :3, :3]
+        expected = -(rotation @ np.asarray(probe_axis(params)))
+        np.testing.assert_allclose(batch.ijk, expected, atol=1e-12)
+        assert batch.point(1).ijk == pytest.approx(tuple(expected[1]), abs=1e-12)
+        assert batch.to_dicts()[1]["ijk"] == pytest.approx(list(expected[1]), abs=1e-12)
+        one = compensator.point(0, 0, 0.0, records["counts"][1].tolist(), 0, active)
+        assert one is not None and one.ijk == pytest.approx(tuple(expected[1]), abs=1e-12)
