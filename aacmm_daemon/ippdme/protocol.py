@@ -19,7 +19,7 @@ import logging
 import time
 from collections.abc import Callable
 
-from aacmm_daemon.ippdme.commands import COMMANDS, Result, SessionState
+from aacmm_daemon.ippdme.commands import COMMANDS, Result
 from aacmm_daemon.ippdme.errors import (
     ERROR_PROCESSING,
     ILLEGAL_TAG,
@@ -32,6 +32,7 @@ from aacmm_daemon.ippdme.errors import (
 )
 from aacmm_daemon.ippdme.machine import Hit, Machine
 from aacmm_daemon.ippdme.reports import DEFAULT_HIT_REPORT, format_items
+from aacmm_daemon.ippdme.state import SessionState
 from aacmm_daemon.ippdme.syntax import SERVER_TAG, Command, SyntaxFault, parse_command
 
 log = logging.getLogger(__name__)
