@@ -5,7 +5,7 @@ This is the one place those consumers touch the pipeline's subscriber interface,
 one the WebSocket stream uses: a bounded subscription whose notify callback, on the reader
 thread, only schedules one drain on the loop. A consumer sees each trigger once, in order,
 after the trigger sink has stored it, with exactly the point the stream sends; of the live
-points it sees the newest of every batch (positions, not a recording).
+points it sees the newest of every batch (positions, not a recording); button changes in order.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import asyncio
 import logging
 from typing import TYPE_CHECKING, Protocol
 
-from aacmm_daemon.driver import PointBatch, TriggerEvent
+from aacmm_daemon.driver import ButtonChange, PointBatch, TriggerEvent
 
 if TYPE_CHECKING:
     from aacmm_daemon.driver import Point, PointPipeline
@@ -28,6 +28,8 @@ class PointListener(Protocol):
     def on_trigger(self, event: TriggerEvent) -> None: ...
 
     def on_position(self, point: Point) -> None: ...
+
+    def on_buttons(self, change: ButtonChange) -> None: ...
 
 
 class PointFeed:
@@ -81,6 +83,8 @@ class PointFeed:
                     self._position(latest)
                     latest = None
                 self._each("on_trigger", item)
+            elif isinstance(item, ButtonChange):
+                self._each("on_buttons", item)
         if latest is not None:
             self._position(latest)
 

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 from urllib.parse import parse_qs, urlsplit
 
 if TYPE_CHECKING:
-    from aacmm_daemon.driver import Point, TriggerEvent
+    from aacmm_daemon.driver import ButtonChange, Point, TriggerEvent
 
 log = logging.getLogger(__name__)
 
@@ -149,6 +149,9 @@ class PointOutput:
         return bool(self._writers)
 
     def on_position(self, point: Point) -> None:
+        """Only triggers are sent."""
+
+    def on_buttons(self, change: ButtonChange) -> None:
         """Only triggers are sent."""
 
     def on_trigger(self, event: TriggerEvent) -> None:

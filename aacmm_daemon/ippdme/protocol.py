@@ -188,6 +188,10 @@ class ProtocolSession:
             return [self._error(SERVER_TAG, DmeError(ERROR_PROCESSING), "PtMeas")]
         return [f"{SERVER_TAG} # PtMeas({body})"]
 
+    def key_press(self, name: str) -> list[str]:
+        """The KeyPress server event (9.5.1) for an arm button, if this client listens."""
+        return [f'{SERVER_TAG} # KeyPress("{name}")'] if self.listening else []
+
     def moved(self, hit: Hit, now: float) -> list[str]:
         """OnMoveReportE reports due at monotonic time `now` for the live position `hit`."""
         lines = []

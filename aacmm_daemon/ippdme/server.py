@@ -23,7 +23,7 @@ from aacmm_daemon.ippdme.protocol import ProtocolSession
 from aacmm_daemon.ippdme.syntax import MAX_LINE
 
 if TYPE_CHECKING:
-    from aacmm_daemon.driver import Point, TriggerEvent
+    from aacmm_daemon.driver import ButtonChange, Point, TriggerEvent
 
 log = logging.getLogger(__name__)
 
@@ -31,6 +31,14 @@ DEFAULT_PORT = 1294
 MAX_CLIENTS = 16
 INBOX_ITEMS = 1024
 WRITE_TIMEOUT_S = 10.0
+KEY_NAMES = {1: "Done", 2: "Del"}
+"""The arm's buttons as I++ keys (9.5.6): button 1 ends a feature, button 2 deletes the last
+hit; any further button n is the soft key "Fn"."""
+
+
+def key_name(button: int) -> str:
+    return KEY_NAMES.get(button, f"F{button}")
+
 
 Network = ipaddress.IPv4Network | ipaddress.IPv6Network
 
@@ -67,6 +75,10 @@ class Connection:
     def trigger(self, hit: Hit, radius_mm: float, host_time: float, replayed: bool) -> None:
         if self.session.listening:
             self._offer(("hit", (hit, radius_mm, host_time, replayed)))
+
+    def key(self, name: str) -> None:
+        if self.session.listening:
+            self._offer(("key", name))
 
     def position(self, hit: Hit, now: float) -> None:
         if not self.session.state.daemons:
@@ -142,6 +154,8 @@ class Connection:
                 lines = session.overlong()
             elif kind == "hit":
                 lines = session.hit(*value)  # type: ignore[misc]
+            elif kind == "key":
+                lines = session.key_press(value)  # type: ignore[arg-type]
             else:
                 move, self._move = self._move, None
                 lines = [] if move is None else session.moved(*move)
@@ -235,6 +249,13 @@ class IppDmeServer:
         hit = hit_of(event.point)
         for connection in listening:
             connection.trigger(hit, radius, event.point.host_time, event.replayed)
+
+    def on_buttons(self, change: ButtonChange) -> None:
+        pressed = change.buttons & change.changed
+        for bit in range(pressed.bit_length()):
+            if pressed & (1 << bit):
+                for connection in list(self.connections):
+                    connection.key(key_name(bit + 1))
 
     def on_position(self, point: Point) -> None:
         if not self.connections:

@@ -192,3 +192,23 @@ def test_two_clients_each_get_every_hit(http: httpx.Client, port: int) -> None:
         assert second == [first[2], first[0]], "each in its own report format"
         idle.ok("IsHomed()")
         assert not [e for e in idle.events if "PtMeas" in e]
+
+
+def test_arm_buttons_are_key_presses(emulated: RunningDaemon, ipp: IppClient) -> None:
+    ipp.ok("StartSession()")
+    arm = emulated.context.emulator
+    stream = f"{emulated.ws_url}/v1/points/stream?rate_hz=1"
+    with websockets.sync.client.connect(stream) as ws:
+        arm.press(2)  # before EnableUser: nobody listens
+        arm.release(2)
+        changes = 0
+        while changes < 2:  # both reached the pipeline (and the I++ server) before EnableUser
+            changes += json.loads(ws.recv(timeout=20))["type"] == "button"
+    ipp.ok("EnableUser()")
+    arm.press(1)
+    assert ipp.wait_event("E0000 # KeyPress") == 'E0000 # KeyPress("Done")'
+    arm.release(1)
+    arm.press(2)
+    assert ipp.wait_event("E0000 # KeyPress") == 'E0000 # KeyPress("Del")'
+    arm.release(2)
+    assert not [e for e in ipp.events if "KeyPress" in e]

@@ -263,3 +263,11 @@ def test_a_fault_inside_the_server_is_an_error_response(client: Client) -> None:
     client.ok("ClearAllErrors()")
     client.ok("EnableUser()")
     assert codes(client.protocol.hit(client.machine.hit, 1.0, client.now, False)) == [511]
+
+
+def test_key_presses_only_while_the_user_is_enabled(client: Client) -> None:
+    assert client.protocol.key_press("Done") == []
+    client.ok("EnableUser()")
+    lines = client.protocol.key_press("Done")
+    assert lines == ['E0000 # KeyPress("Done")']
+    assert_well_formed(lines)
