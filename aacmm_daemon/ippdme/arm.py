@@ -16,8 +16,9 @@ if TYPE_CHECKING:
     from aacmm_daemon.services import ProbeService
 
 ACTIVE_TOOL_TTL_S = 1.0
-"""How long the active probe read from the store is trusted (a probe activated through the
-HTTP API reaches I++ hits within this; one activated through I++ at once)."""
+"""How long the active probe read from the store is trusted while the active parameter set
+stays the same (activating a probe changes the set, which is seen at once; only a new ball
+diameter of the active probe, same offset, waits for this)."""
 
 
 def hit_of(point: Point) -> Hit:
@@ -36,19 +37,19 @@ class ArmMachine:
         self._pipeline = pipeline
         self._stale_s = stale_s
         self._clock = clock
-        self._active: tuple[float, Tool | None] | None = None
+        self._active: tuple[float, int, Tool | None] | None = None
 
     def tools(self) -> list[Tool]:
         return [Tool(p.name, p.ball_diameter_mm / 2.0) for p in self._probes.probes()]
 
     def active_tool(self) -> Tool | None:
         cached = self._active
-        now = self._clock()
-        if cached is not None and now - cached[0] < ACTIVE_TOOL_TTL_S:
-            return cached[1]
+        now, set_id = self._clock(), self._pipeline.parameters[0]
+        if cached is not None and now - cached[0] < ACTIVE_TOOL_TTL_S and cached[1] == set_id:
+            return cached[2]
         probe = self._probes.active()
         tool = None if probe is None else Tool(probe.name, probe.ball_diameter_mm / 2.0)
-        self._active = (now, tool)
+        self._active = (now, set_id, tool)
         return tool
 
     def change_tool(self, name: str) -> Tool:
@@ -59,7 +60,7 @@ class ArmMachine:
         except (ConflictError, ServiceError, StoreError) as exc:
             raise MachineError(str(exc)) from None
         tool = Tool(probe.name, probe.ball_diameter_mm / 2.0)
-        self._active = (self._clock(), tool)
+        self._active = (self._clock(), self._pipeline.parameters[0], tool)
         return tool
 
     def position(self) -> Hit | None:

@@ -212,3 +212,15 @@ def test_arm_buttons_are_key_presses(emulated: RunningDaemon, ipp: IppClient) ->
     assert ipp.wait_event("E0000 # KeyPress") == 'E0000 # KeyPress("Del")'
     arm.release(2)
     assert not [e for e in ipp.events if "KeyPress" in e]
+
+
+def test_a_probe_activated_over_http_is_the_radius_of_the_next_hit(
+    http: httpx.Client, ipp: IppClient, probes: None
+) -> None:
+    ipp.ok("StartSession()")
+    ipp.ok("EnableUser()")
+    ipp.ok("OnPtMeasReport(R())")
+    for name, radius in (("ball2", 1.0), ("ball6", 3.0)):
+        assert http.post(f"/v1/probes/{name}/activate").status_code == 200
+        trigger(http)
+        assert values(ipp.wait_event("E0000 # PtMeas(")) == [radius]
