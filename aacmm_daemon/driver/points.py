@@ -27,7 +27,8 @@ class Point:
     parameter_set_id: int
     flags: int
     ijk: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    """Unit vector from the tip back along the probe's shank (kinematics.probe_axis)."""
+    """Unit vector from the tip back along the probe's shank, base frame (kinematics.
+    probe_axis). The compensation always sets it; the default serves producers of test points."""
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON shape of GET /v1/points/latest (plus host_time, counts and flags)."""
@@ -64,8 +65,9 @@ class PointBatch:
     xyz_mm: np.ndarray
     flags: np.ndarray
     ijk: np.ndarray = None  # type: ignore[assignment]
-    """(N, 3) unit vectors from the tip back along the probe's shank; when a producer gives
-    none, every row is frame 6's default (0, 0, 1) — the compensation always gives it."""
+    """(N, 3) unit vectors from the tip back along the probe's shank, base frame. The
+    compensation always gives them; a producer of test batches may leave them out (then every
+    row is (0, 0, 1))."""
 
     def __post_init__(self) -> None:
         if self.ijk is None:
