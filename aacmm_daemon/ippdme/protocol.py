@@ -118,6 +118,7 @@ class ProtocolSession:
         if method == "StartSession":
             return self._start(command)
         if method == "EndSession":
+            self._no_args(command)
             self.end()
             return []
         if not self.active:

@@ -196,6 +196,7 @@ def parse_command(line: str) -> Command:
     cursor.expect(")")
     if cursor.pos != len(body):
         raise cursor.fail("characters after the closing parenthesis")
-    if tag.startswith("E") and not method.endswith("E"):
-        raise SyntaxFault(ILLEGAL_TAG, SERVER_TAG, f"{method} is not an event command ({tag})")
+    if tag.startswith("E") != method.endswith("E"):  # fast-queue methods end with E (4.1)
+        kind = "an event" if method.endswith("E") else "a command"
+        raise SyntaxFault(ILLEGAL_TAG, SERVER_TAG, f"{method} needs {kind} tag, not {tag}")
     return Command(tag, method, tuple(args), body)

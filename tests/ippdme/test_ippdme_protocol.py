@@ -55,6 +55,7 @@ def client() -> Client:
 def test_only_start_and_end_session_outside_a_session() -> None:
     c = Client()
     assert c.error("Get(X())") == [8]
+    assert c.error("EndSession(2)") == [502]
     assert c.ok("EndSession()") == []
     assert c.ok("StartSession()") == []
     assert c.error("StartSession()") == [8]

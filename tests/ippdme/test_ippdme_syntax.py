@@ -63,6 +63,8 @@ def test_malformed_lines_get_the_spec_error(line: str, code: int, tag: str) -> N
     assert (fault.value.code, fault.value.tag) == (code, tag)
 
 
-def test_event_methods_may_use_command_tags() -> None:
-    assert parse_command("00003 GetErrStatusE()").method == "GetErrStatusE"
+def test_event_methods_need_event_tags() -> None:
     assert parse_command("E0003 GetErrStatusE()").is_event
+    with pytest.raises(SyntaxFault) as fault:
+        parse_command("00003 AbortE()")
+    assert (fault.value.code, fault.value.tag) == (1, "E0000")
