@@ -13,6 +13,7 @@ import asyncio
 import contextlib
 import ipaddress
 import logging
+import re
 import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
@@ -41,6 +42,11 @@ def key_name(button: int) -> str:
 
 
 Network = ipaddress.IPv4Network | ipaddress.IPv6Network
+
+HTTP_REQUEST = re.compile(rb"[A-Z]+ \S* HTTP/\d")
+"""A browser's request line. Any web page can make the browser POST a text/plain form to
+127.0.0.1:1294, and a form body can be made to hold I++ lines; such a connection is closed at
+its first line, before its body is read."""
 
 
 def parse_allow(entries: Sequence[str]) -> tuple[Network, ...]:
@@ -118,6 +124,7 @@ class Connection:
 
     async def _read(self) -> None:
         reader = self._reader
+        first = True
         while not self._closing:
             try:
                 raw = await reader.readuntil(b"\n")
@@ -130,6 +137,13 @@ class Connection:
                 continue
             except (ConnectionError, OSError):
                 return
+            if first and HTTP_REQUEST.match(raw):
+                log.warning(
+                    "an HTTP request on the I++ port from %s (a web page?): closed", self.peer
+                )
+                self.abort()
+                return
+            first = False
             text = raw.decode("latin-1")
             line = text[:-2] if text.endswith("\r\n") else text  # a bare LF: 0007
             await self._inbox.put(("line", line))

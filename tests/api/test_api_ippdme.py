@@ -224,3 +224,16 @@ def test_a_probe_activated_over_http_is_the_radius_of_the_next_hit(
         assert http.post(f"/v1/probes/{name}/activate").status_code == 200
         trigger(http)
         assert values(ipp.wait_event("E0000 # PtMeas(")) == [radius]
+
+
+def test_a_web_page_cannot_smuggle_commands(http: httpx.Client, port: int) -> None:
+    """A cross-site text/plain form POST to the I++ port: closed at the request line."""
+    before = http.get("/v1/probes").json()["active"]
+    with IppClient(port) as browser:
+        browser.send_raw(
+            b"POST / HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: text/plain\r\n\r\n"
+            b'00001 StartSession()\r\n00002 ChangeTool("ball2")=\r\n'
+        )
+        with pytest.raises(ConnectionError):
+            browser.line()
+    assert http.get("/v1/probes").json()["active"] == before
