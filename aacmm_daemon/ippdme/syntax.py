@@ -178,7 +178,7 @@ def parse_command(line: str) -> Command:
         raise SyntaxFault(NO_SPACE, tag, "column 6 must be a space")
     body = line[6:]
     cursor = _Cursor(body, tag)
-    method = cursor.match(_BASIC_NAME)
+    method = cursor.match(_NAME)  # dotted: the vendor extensions of 9.1 (CZ.Foo(), XX.Bar())
     if method is None:
         raise cursor.fail("expected a method name")
     cursor.spaces()

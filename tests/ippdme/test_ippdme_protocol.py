@@ -95,6 +95,7 @@ def test_abort_then_only_clear_all_errors(client: Client) -> None:
     ("method", "code"),
     [
         ("Bogus()", 501),
+        ("CZ.VendorExtension(1)", 501),
         ("PtMeas(X(1), Y(2), Z(3), IJK(0, 0, 1))", 1011),
         ("AlignTool(0, 0, 1, 0)", 1011),
         ("ScanOnLine(0, 0, 0, 1, 0, 0, 0, 0, 1, 0.1)", 1011),
