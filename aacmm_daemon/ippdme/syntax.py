@@ -16,7 +16,6 @@ MAX_LINE = 65536
 SERVER_TAG = "E0000"
 
 _TAG = re.compile(r"(?:\d{5}|E\d{4})")
-_BASIC_NAME = re.compile(r"[A-Za-z][A-Za-z0-9]*")
 _NAME = re.compile(r"[A-Za-z][A-Za-z0-9]*(?:\.[A-Za-z][A-Za-z0-9]*)*")
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[Ee][+-]?\d{1,3})?")
 _ETAG = re.compile(r"E\d{4}")
