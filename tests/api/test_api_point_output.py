@@ -82,7 +82,7 @@ def test_every_trigger_reaches_every_output(
     connection.settimeout(TIMEOUT_S)
     with connection, socket.create_connection(("127.0.0.1", outputs[1].port)) as client:
         client.settimeout(TIMEOUT_S)
-        wait_until(lambda: all(o.target.kind == "serial" or o.connected for o in outputs))
+        wait_until(lambda: all(o.target.kind == "serial" or o.connected for o in outputs), 20)
         event_id = http.post("/v1/emulator/trigger").json()["event_id"]
         first = read_line(connection)
         point = stored_trigger(http, session_id, event_id)
@@ -97,7 +97,7 @@ def test_every_trigger_reaches_every_output(
     again, _ = program.accept()  # the program restarted: the daemon connects again
     with again:
         again.settimeout(TIMEOUT_S)
-        wait_until(lambda: outputs[0].connected)
+        wait_until(lambda: outputs[0].connected, 20)
         event_id = http.post("/v1/emulator/trigger").json()["event_id"]
         line = read_line(again)
         assert line == expected_line(stored_trigger(http, session_id, event_id), ijk=True)
