@@ -4,6 +4,7 @@ program's TCP input (reconnecting), to clients of the daemon's own port, and to 
 from __future__ import annotations
 
 import os
+import select
 import socket
 import tty
 from collections.abc import Iterator
@@ -82,7 +83,7 @@ def test_every_trigger_reaches_every_output(
     connection.settimeout(TIMEOUT_S)
     with connection, socket.create_connection(("127.0.0.1", outputs[1].port)) as client:
         client.settimeout(TIMEOUT_S)
-        wait_until(lambda: all(o.target.kind == "serial" or o.connected for o in outputs), 20)
+        wait_until(lambda: all(o.connected for o in outputs), 20)
         event_id = http.post("/v1/emulator/trigger").json()["event_id"]
         first = read_line(connection)
         point = stored_trigger(http, session_id, event_id)
@@ -91,6 +92,8 @@ def test_every_trigger_reaches_every_output(
         master = serial_pair[0]
         data = b""
         while not data.endswith(b"\r\n"):
+            readable, _, _ = select.select([master], [], [], TIMEOUT_S)
+            assert readable, "nothing on the serial port"
             data += os.read(master, 4096)
         assert data.decode("ascii") == expected_line(point, ijk=False)
 
