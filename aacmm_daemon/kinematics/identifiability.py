@@ -305,6 +305,22 @@ def reduced_singular_values(jacobian: np.ndarray, nuisance: int) -> np.ndarray:
     return values / np.sqrt(max(jacobian.shape[0], 1))
 
 
+def gram_singular_values(gram: np.ndarray, nuisance: int, rows: int) -> np.ndarray:
+    """`reduced_singular_values` from J^T J instead of J: the Schur complement's eigenvalues.
+
+    Squaring costs half the digits, so structural zeros read about 1e-8 instead of 1e-16;
+    the rank is decided elsewhere (on generic poses), these values are for the report.
+    """
+    diagonal = np.diag(gram)
+    scales = np.where(diagonal > 0.0, np.sqrt(diagonal / max(rows, 1)), 1.0)
+    scaled = gram / np.outer(scales, scales)
+    if nuisance:
+        own, cross = scaled[:nuisance, :nuisance], scaled[:nuisance, nuisance:]
+        scaled = scaled[nuisance:, nuisance:] - cross.T @ np.linalg.solve(own, cross)
+    values = np.sqrt(np.clip(np.linalg.eigvalsh(scaled), 0.0, None))[::-1]
+    return values / np.sqrt(max(rows, 1))
+
+
 def weakest_sensitivity(
     jacobian: np.ndarray, names: Sequence[str]
 ) -> tuple[float, dict[str, float]]:

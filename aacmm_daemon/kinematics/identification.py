@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from aacmm_daemon.kinematics.artefacts import check_uncertainty
+from aacmm_daemon.kinematics.assessment import Assessment, assess
 from aacmm_daemon.kinematics.block_stack import (
     all_poses,
     fit_nuisance,
@@ -38,9 +40,10 @@ from aacmm_daemon.kinematics.block_stack import (
 )
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.identifiability import (
+    RANK_TOLERANCE,
     Dependency,
     check_conditioning,
-    reduced_singular_values,
+    gram_singular_values,
     without_rounding,
 )
 from aacmm_daemon.kinematics.jacobian import INDEX
@@ -53,8 +56,10 @@ from aacmm_daemon.kinematics.parameters import (
     is_angle,
 )
 from aacmm_daemon.kinematics.report import report_dict
+from aacmm_daemon.kinematics.robust import RobustMode, check_mode, robust_fit
 from aacmm_daemon.kinematics.solver import MAX_ITERATIONS, Solution, solve
 from aacmm_daemon.kinematics.structure import Structure, analyse_structure, require_scale
+from aacmm_daemon.kinematics.workspace import DEFAULT_WORKSPACE, Workspace
 
 STILL_JOINT_DEG = 1.0
 _IDENTITY_KEYS = ("id", "name", "created")
@@ -86,6 +91,15 @@ class IdentificationResult:
     artefacts: tuple[dict[str, Any], ...]
     unit_variance: float | None
     structure: Structure
+    assessment: Assessment
+
+    @property
+    def warnings(self) -> list[dict[str, Any]]:
+        return self.assessment.warnings
+
+    @property
+    def points(self) -> list[dict[str, Any]]:
+        return self.assessment.points
 
     @property
     def kinds(self) -> tuple[str, ...]:
@@ -121,9 +135,16 @@ class _Data:
     blocks: list[ObservationBlock]
     description: str
     unit_mm: float
+    stated: Mapping[str, float]
 
 
-def _data(q_deg: object, reference_mm: object, observations: object, weights: object) -> _Data:
+def _data(
+    q_deg: object,
+    reference_mm: object,
+    observations: object,
+    weights: object,
+    uncertainty_mm: float | None,
+) -> _Data:
     if observations is None:
         if q_deg is None or reference_mm is None:
             raise CalibrationError(
@@ -132,7 +153,14 @@ def _data(q_deg: object, reference_mm: object, observations: object, weights: ob
             )
         block = ReferencePoints(q_deg, reference_mm, weights, label="identification poses")
         unit = DEFAULT_UNCERTAINTY_MM["reference"]
-        return _Data([block], f"{block.poses} reference points", unit)
+        if uncertainty_mm is not None:
+            unit = check_uncertainty(uncertainty_mm, "the reference instrument's uncertainty_mm")
+        return _Data([block], f"{block.poses} reference points", unit, {"reference": unit})
+    if uncertainty_mm is not None:
+        raise CalibrationError(
+            "an observation set states its uncertainties itself: put the reference "
+            "instrument's into its uncertainty_mm.reference"
+        )
     if q_deg is not None or reference_mm is not None:
         raise CalibrationError(
             "give either joint angles with reference points or an observation set, not both: "
@@ -144,10 +172,11 @@ def _data(q_deg: object, reference_mm: object, observations: object, weights: ob
             "uncertainty_mm per kind or per item instead"
         )
     data = ObservationSet.coerce(observations)
-    return _Data(data.blocks(), data.describe(), data.unit_mm)
+    return _Data(data.blocks(), data.describe(), data.unit_mm, dict(data.uncertainty_mm))
 
 
 def _check_counts(data: _Data, names: Sequence[str]) -> None:
+    """Refuse fewer equations than identifiable parameters (the free ones minus the fixed)."""
     equations = sum(b.equations for b in data.blocks)
     nuisance = len(nuisance_names(data.blocks))
     if equations >= len(names) + nuisance:
@@ -155,13 +184,13 @@ def _check_counts(data: _Data, names: Sequence[str]) -> None:
     if nuisance == 0 and len(data.blocks) == 1:
         poses = data.blocks[0].poses
         raise CalibrationError(
-            f"{poses} poses give {equations} equations, fewer than the {len(names)} free "
+            f"{poses} poses give {equations} equations, fewer than the {len(names)} identifiable "
             f"parameters: capture at least {minimum_poses(len(names))} poses "
-            "(each pose gives 3 equations; at least one equation per free parameter)"
+            "(each pose gives 3 equations; at least one equation per identifiable parameter)"
         )
     raise CalibrationError(
-        f"{data.description} give {equations} equations, fewer than the {len(names)} free "
-        f"parameters plus {nuisance} artefact coordinates: touch the seats in more "
+        f"{data.description} give {equations} equations, fewer than the {len(names)} "
+        f"identifiable parameters plus {nuisance} artefact coordinates: touch the seats in more "
         "articulations, probe more sphere points, or add reference points"
     )
 
@@ -231,16 +260,17 @@ def not_converged(solution: Solution) -> CalibrationError:
     )
 
 
-def _singular_values(
-    blocks: Sequence[ObservationBlock],
-    parameters: ParameterSet,
-    nuisance: Sequence[np.ndarray],
-    names: Sequence[str],
-) -> tuple[float, ...]:
-    """Of the free columns at the solution, with the artefact positions projected out."""
-    arm, own = stack([b.linearise(parameters, n) for b, n in zip(blocks, nuisance, strict=True)])
-    jacobian = np.hstack([own, without_rounding(arm)[:, [INDEX[n] for n in names]]])
-    return tuple(float(s) for s in reduced_singular_values(jacobian, own.shape[1]))
+def _singular_values(solution: Solution, names: Sequence[str], nuisance: int) -> tuple[float, ...]:
+    """Of the free columns at the solution, artefact positions projected out (from J^T J)."""
+    full = solution.full_normal
+    arm = len(full) - nuisance
+    diagonal = np.diag(full)[:arm]
+    effect = diagonal > (RANK_TOLERANCE**2) * float(diagonal.max())
+    columns = [*range(arm, len(full)), *(INDEX[n] for n in names)]
+    gram = full[np.ix_(columns, columns)]
+    keep = np.r_[np.ones(nuisance, dtype=bool), effect[[INDEX[n] for n in names]]]
+    gram = np.where(np.outer(keep, keep), gram, 0.0)
+    return tuple(float(v) for v in gram_singular_values(gram, nuisance, solution.equations))
 
 
 def _artefacts(
@@ -265,6 +295,9 @@ def identify(
     validation: tuple[object, object] | ObservationSet | Mapping[str, Any] | None = None,
     weights: object = None,
     max_iterations: int = MAX_ITERATIONS,
+    robust: RobustMode | str = "auto",
+    uncertainty_mm: float | None = None,
+    workspace: Workspace = DEFAULT_WORKSPACE,
 ) -> IdentificationResult:
     """Identify the arm's geometry from reference points or an observation set of any kinds.
 
@@ -273,15 +306,20 @@ def identify(
     JSON document). `free` names the parameters allowed to change (default: the paper's 25);
     those the data cannot determine are fixed at `nominal` and reported with the reason.
     `validation` — (q_deg, reference_mm) or an observation set — is checked, not fitted.
+    `robust`: off (least squares), huber (IRLS always) or auto (IRLS when some point is beyond
+    the rejection rule of robust.py). `uncertainty_mm` is the reference instrument's standard
+    uncertainty for joint angles with reference points (default 0.005 mm); `workspace` is the
+    sample the predicted error is propagated over.
     """
+    mode = check_mode(robust)
     names = _free_names(free)
-    data = _data(q_deg, reference_mm, observations, weights)
+    data = _data(q_deg, reference_mm, observations, weights, uncertainty_mm)
     blocks = data.blocks
-    _check_counts(data, names)
     checked = _validation(validation)
     structure = analyse_structure(blocks, nominal, names)
-    require_scale(structure)
     kept = list(structure.kept)
+    _check_counts(data, kept)
+    require_scale(structure)
     artefact_names = nuisance_names(blocks)
     start_nuisance = fit_nuisance(blocks, nominal)
     start = [b.linearise(nominal, n) for b, n in zip(blocks, start_nuisance, strict=True)]
@@ -302,14 +340,30 @@ def identify(
     )
     if not solution.converged:
         raise not_converged(solution)
+    fit = robust_fit(blocks, solution, [INDEX[n] for n in kept], mode, max_iterations)
+    solution = fit.solution
+    if not solution.converged:
+        raise not_converged(solution)
     equations = sum(b.equations for b in blocks)
-    spread, sigma_mm = uncertainties(solution, [*kept, *artefact_names], equations)
     # A new parameter set: it keeps the nominal's notes, not its identity.
     extras = {k: v for k, v in nominal.extras.items() if k not in _IDENTITY_KEYS}
     result = replace(
         _wrapped(solution.parameters, nominal, kept),
         extras={**extras, "name": f"identified from {data.description}"},
     )
+    after = states(result, solution.nuisance)
+    assessment = assess(
+        blocks,
+        fit,
+        kept,
+        artefact_names,
+        result,
+        unit_mm=data.unit_mm,
+        stated=data.stated,
+        workspace=workspace,
+        errors=[b.point_errors(*state) for b, state in zip(blocks, after, strict=True)],
+    )
+    sigma_mm, spread = assessment.sigma_mm, assessment.uncertainties
     return IdentificationResult(
         parameters=result,
         nominal=nominal,
@@ -317,7 +371,7 @@ def identify(
         fixed=structure.fixed,
         identified=tuple(kept),
         rank=structure.rank,
-        singular_values=_singular_values(blocks, result, solution.nuisance, names),
+        singular_values=_singular_values(solution, names, len(artefact_names)),
         sensitivity=sensitivity,
         dependencies=structure.dependencies,
         uncertainties={n: spread[n] for n in kept},
@@ -326,13 +380,12 @@ def identify(
         evaluations=solution.evaluations,
         residual_sigma_mm=sigma_mm,
         poses=sum(b.poses for b in blocks),
-        residuals=residual_report(
-            blocks, states(nominal, start_nuisance), states(result, solution.nuisance)
-        ),
+        residuals=residual_report(blocks, states(nominal, start_nuisance), after),
         validation=None if checked is None else _validation_report(checked, nominal, result),
         equations=equations,
         observations=data.description,
         artefacts=_artefacts(blocks, solution.nuisance, None if sigma_mm is None else spread),
         unit_variance=None if sigma_mm is None else (sigma_mm / data.unit_mm) ** 2,
         structure=structure,
+        assessment=assessment,
     )

@@ -32,7 +32,7 @@ def _role(name: str, result: IdentificationResult) -> str:
 
 def report_dict(result: IdentificationResult) -> dict[str, Any]:
     """Everything a technician or a later audit needs, in mm and degrees."""
-    nominal, identified = result.nominal, result.parameters
+    nominal, identified, trust = result.nominal, result.parameters, result.assessment
     table = [
         {
             "name": name,
@@ -80,6 +80,12 @@ def report_dict(result: IdentificationResult) -> dict[str, Any]:
         "unit_variance": result.unit_variance,
         "residuals": result.residuals,
         "artefacts": list(result.artefacts),
+        "warnings": list(trust.warnings),
+        "points": list(trust.points),
+        "covariance": trust.covariance,
+        "predicted_error_mm": trust.predicted_error_mm,
+        "variance_components": list(trust.variance_components),
+        "robust": dict(trust.robust),
     }
     if result.validation is not None:
         report["validation"] = result.validation

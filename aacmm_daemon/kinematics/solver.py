@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve
@@ -51,6 +52,20 @@ class Solution:
     normal: np.ndarray
     scales: np.ndarray
     last_step_mm: float
+    pieces: tuple[Linearisation, ...]
+    """Each block's (weighted residuals, arm Jacobian, nuisance Jacobian) at the end point: the
+    diagnostics reuse them instead of another forward pass."""
+    full_normal: np.ndarray
+    """J^T J over all geometric columns and the nuisance (unscaled, internal units)."""
+    equations: int
+
+
+class _Linearised(NamedTuple):
+    cost: float
+    normal: np.ndarray
+    gradient: np.ndarray
+    full_normal: np.ndarray
+    pieces: tuple[Linearisation, ...]
 
 
 class _Problem:
@@ -98,7 +113,7 @@ class _Problem:
 
     def linearise(
         self, step: np.ndarray | None = None, given: Sequence[Linearisation] | None = None
-    ) -> tuple[float, np.ndarray, np.ndarray]:
+    ) -> _Linearised:
         """Cost r^T r, normal matrix J^T J and gradient J^T r over the unknowns.
 
         At the current point, or after `step`; `given` is the blocks' own linearisation at the
@@ -118,7 +133,13 @@ class _Problem:
             gradient[columns] += jac.T @ r
             cost += float(r @ r)
             column += own.shape[1]
-        return cost, normal[np.ix_(self.columns, self.columns)], gradient[self.columns]
+        return _Linearised(
+            cost,
+            normal[np.ix_(self.columns, self.columns)],
+            gradient[self.columns],
+            normal,
+            tuple(pieces),
+        )
 
 
 def solve(
@@ -139,7 +160,8 @@ def solve(
     """
     problem = _Problem(blocks, start, list(kept), nuisance)
     n, rows = problem.unknowns, problem.equations
-    cost, normal, gradient = problem.linearise(given=initial)
+    current = problem.linearise(given=initial)
+    cost, normal, gradient = current.cost, current.normal, current.gradient
     diagonal = np.diag(normal)
     scales = np.where(diagonal > 0.0, np.sqrt(diagonal / rows), 1.0)
     damping, growth, previous = 0.0, 2.0, 0.0
@@ -164,11 +186,12 @@ def solve(
                 break
             trial = problem.linearise(dz / scales)
             evaluations += 1
-            if trial[0] < cost:
+            if trial.cost < cost:
                 predicted = -float(2.0 * slope @ dz + effect)
-                rho = (cost - trial[0]) / predicted if predicted > 0 else 1.0
+                rho = (cost - trial.cost) / predicted if predicted > 0 else 1.0
                 problem.accept(dz / scales)
-                cost, normal, gradient = trial
+                current = trial
+                cost, normal, gradient = trial.cost, trial.normal, trial.gradient
                 damping *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 growth = 2.0
                 # Undamped and contracting: the next step is at most step * (step / previous).
@@ -188,4 +211,7 @@ def solve(
         normal=normal / np.outer(scales, scales),
         scales=scales,
         last_step_mm=step_mm,
+        pieces=current.pieces,
+        full_normal=current.full_normal,
+        equations=rows,
     )

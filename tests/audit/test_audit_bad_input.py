@@ -63,9 +63,9 @@ CASES: dict[str, tuple[Callable[[], object], str]] = {
         lambda: identify(NOMINAL, _repeated(Q), POINTS),
         r"poses 4 and 8 are the same articulation",
     ),
-    "8 poses for 25 parameters": (
-        lambda: identify(NOMINAL, Q[:8], POINTS[:8]),
-        r"fewer than the 25 free parameters: capture at least 9 poses",
+    "7 poses for 23 identifiable parameters": (
+        lambda: identify(NOMINAL, Q[:7], POINTS[:7]),
+        r"fewer than the 23 identifiable parameters: capture at least 8 poses",
     ),
     "unknown name in free": (
         lambda: identify(NOMINAL, Q, POINTS, free=["a1", "theta7"]),

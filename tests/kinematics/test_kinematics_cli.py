@@ -123,7 +123,7 @@ def test_calibrate_from_an_observation_set_with_free_list(
         ("distance only", "distances[0]: 'A' is not a fixed point of this set"),
         ("unknown free", "unknown parameter name(s) in the free list: 'a9'"),
         ("bad nominal", "joints: expected a list of 6 joint objects"),
-        ("too few", "capture at least 9 poses"),
+        ("too few", "capture at least 8 poses"),
     ],
 )
 def test_calibrate_errors_are_one_line(
@@ -148,7 +148,7 @@ def test_calibrate_errors_are_one_line(
     elif case == "bad nominal":
         nominal.write_text(json.dumps({"model": "dh", "joints": [], "probe_mm": [0, 0, 98]}))
     elif case == "too few":
-        obs.write_text("\n".join(obs.read_text().splitlines()[:9]))
+        obs.write_text("\n".join(obs.read_text().splitlines()[:8]))
     argv = [
         "--nominal",
         str(nominal),

@@ -225,7 +225,10 @@ def _with(array: np.ndarray, index: tuple[int, int], value: float) -> np.ndarray
 @pytest.mark.parametrize(
     ("case", "message"),
     [
-        ("too few poses", r"8 poses give 24 equations, fewer than the 25 free .* at least 9 poses"),
+        (
+            "too few poses",
+            r"7 poses give 21 equations, fewer than the 23 identifiable .* at least 8 poses",
+        ),
         ("nan reference", r"pose 4: reference coordinate y is not a finite number \(nan\)"),
         ("inf reference", r"pose 2: reference coordinate z is not a finite number \(inf\)"),
         ("nan joint", r"pose 5: joint angle q3 is not a finite number"),
@@ -250,7 +253,7 @@ def test_calibration_errors(paper: Any, case: str, message: str) -> None:
     wrapped = duplicate.copy()
     wrapped[10] = duplicate[2] + [360.0, -360.0, 0.0, 0.0, 0.0, 720.0]
     arguments = {
-        "too few poses": _bad(paper, q_deg=q[:8], reference_mm=ref[:8]),
+        "too few poses": _bad(paper, q_deg=q[:7], reference_mm=ref[:7]),
         "nan reference": _bad(paper, reference_mm=_with(ref, (3, 1), math.nan)),
         "inf reference": _bad(paper, reference_mm=_with(ref, (1, 2), math.inf)),
         "nan joint": _bad(paper, q_deg=_with(q, (4, 2), math.nan)),

@@ -165,11 +165,17 @@ def test_a_stated_uncertainty_silences_a_bad_seat(
         np.array(bad["q_deg"])
         + [0.0, 0.05, 0.0, 0.0, 0.0, 0.0] * np.r_[np.zeros((6, 1)), np.ones((6, 1))]
     ).tolist()
-    plain = identify(nominal, observations=document)
+    plain = identify(nominal, observations=document, robust="off")
+    robust = identify(nominal, observations=document)
     bad["uncertainty_mm"] = 50.0
-    weighted = identify(nominal, observations=document)
-    errors = [aligned_rms_mm(r.parameters, truth, validation_poses) for r in (plain, weighted)]
+    weighted = identify(nominal, observations=document, robust="off")
+    fits = (plain, weighted, robust)
+    errors = [aligned_rms_mm(r.parameters, truth, validation_poses) for r in fits]
     assert errors[0] > 1e-3 and errors[1] < errors[0] / 100.0
+    # Without the stated uncertainty, the robust fit rejects the six shifted touches itself.
+    assert errors[2] < errors[0] / 100.0
+    rejected = [p["index"] for p in robust.points if p["outlier"]]
+    assert rejected == list(range(6, 12))
 
 
 def test_report_keeps_the_interface_and_adds_each_kind(

@@ -181,7 +181,7 @@ def test_identify_refuses_mixed_or_wrong_input(
     few["fixed_points"] = [{**p, "q_deg": p["q_deg"][:4]} for p in few["fixed_points"]]
     with pytest.raises(
         CalibrationError,
-        match=r"8 touches of 2 fixed points give 24 equations, fewer than the 25 free "
+        match=r"8 touches of 2 fixed points give 24 equations, fewer than the 20 identifiable "
         r"parameters plus 6 artefact coordinates",
     ):
         identify(nominal, observations=few)

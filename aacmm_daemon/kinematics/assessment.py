@@ -1,0 +1,176 @@
+"""How far a calibration can be trusted: the report parts computed from the final fit.
+
+Full covariance of the identified parameters, the predicted workspace error, per-kind variance
+components, per-point residuals with their robust weights, and the warnings (report_warnings.py).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from aacmm_daemon.kinematics import report_warnings
+from aacmm_daemon.kinematics.block_stack import all_poses
+from aacmm_daemon.kinematics.diagnostics import (
+    error_figures,
+    inverse_normal,
+    leverages,
+    point_variances,
+    to_degrees,
+    variance_components,
+)
+from aacmm_daemon.kinematics.jacobian import INDEX
+from aacmm_daemon.kinematics.observations import ObservationBlock
+from aacmm_daemon.kinematics.parameters import ParameterSet
+from aacmm_daemon.kinematics.robust import RobustFit, thresholds
+from aacmm_daemon.kinematics.workspace import Workspace
+
+_KIND_OF_BLOCK = {"reference": "reference_points", "seat": "fixed_point", "sphere": "sphere"}
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """Everything the report says about trust, in mm and degrees."""
+
+    uncertainties: dict[str, float | None]
+    sigma_mm: float | None
+    covariance: dict[str, Any] | None
+    predicted_error_mm: dict[str, Any] | None
+    variance_components: list[dict[str, Any]]
+    points: list[dict[str, Any]]
+    warnings: list[dict[str, Any]]
+    robust: dict[str, Any]
+
+
+def _point_entries(
+    blocks: Sequence[ObservationBlock], fit: RobustFit, errors: Sequence[np.ndarray]
+) -> list[dict[str, Any]]:
+    groups = fit.groups
+    outlier = fit.outliers
+    reject, _ = thresholds(groups)
+    entries = []
+    index = 0
+    for g in range(groups.count):
+        if not groups.rejectable[g]:
+            continue
+        block, local = int(groups.block[g]), int(groups.local[g])
+        entries.append(
+            {
+                "index": index,
+                "session_id": None,
+                "point_id": None,
+                "kind": _KIND_OF_BLOCK[groups.kind[g]],
+                "residual_mm": [float(v) for v in errors[block][local]],
+                "weight": float(fit.weights[g]),
+                "outlier": bool(outlier[g]),
+                "standardised": float(fit.standardised[g]),
+                "threshold": float(reject[g]),
+            }
+        )
+        index += 1
+    return entries
+
+
+def _robust_summary(fit: RobustFit) -> dict[str, Any]:
+    return {
+        "mode": fit.mode,
+        "applied": fit.robust,
+        "reweights": fit.reweights,
+        "scale": dict(fit.scales),
+        "rule": "a point is an outlier when |r|/s exceeds sqrt(chi2 quantile at 1 - 0.01/G) for "
+        "its k rows (G points, s the kind's MAD scale); outliers get weight 0 in a robust fit, "
+        "points beyond sqrt(chi2_k(0.95)) the Huber weight c/t; distances are never "
+        "down-weighted",
+        "outliers": int(np.count_nonzero(fit.outliers)),
+    }
+
+
+def assess(
+    blocks: Sequence[ObservationBlock],
+    fit: RobustFit,
+    kept: Sequence[str],
+    artefact_names: Sequence[str],
+    parameters: ParameterSet,
+    *,
+    unit_mm: float,
+    stated: Mapping[str, float],
+    workspace: Workspace,
+    errors: Sequence[np.ndarray],
+) -> Assessment:
+    """The trust figures of a converged fit at `parameters` (the identified set)."""
+    solution = fit.solution
+    unknowns = [*kept, *artefact_names]
+    dof = fit.rows_used - len(unknowns)
+    points = _point_entries(blocks, fit, errors)
+    poses = int(sum(b.poses for b in blocks))
+    warnings: list[dict[str, Any]] = []
+    nuisance = len(artefact_names)
+    rows = sum(b.equations for b in blocks)
+    found = report_warnings.few_poses(poses, rows, nuisance, len(kept))
+    if found:
+        warnings.append(found)
+    found = report_warnings.outliers(points, fit.mode, fit.robust)
+    if found:
+        warnings.append(found)
+    if dof <= 0:
+        return Assessment(
+            dict.fromkeys(unknowns), None, None, None, [], points, warnings, _robust_summary(fit)
+        )
+    variance = solution.cost / dof
+    covariance = variance * inverse_normal(solution)
+    factors = to_degrees(unknowns)
+    spread = np.sqrt(np.maximum(np.diag(covariance), 0.0)) * factors
+    arm = covariance[: len(kept), : len(kept)]
+    columns = [INDEX[n] for n in kept]
+    sample = workspace.sample(parameters)
+    predicted = error_figures(point_variances(parameters, columns, arm, sample))
+    measured_q = all_poses(blocks)
+    measured = error_figures(point_variances(parameters, columns, arm, measured_q))
+    leverage = leverages(solution, columns)
+    residuals = np.concatenate([p[0] for p in solution.pieces])
+    components = variance_components(
+        residuals, fit.weights[fit.groups.rows], leverage, fit.groups, unit_mm, stated
+    )
+    design = report_warnings.Design(
+        parameters=parameters,
+        names=tuple(kept),
+        columns=tuple(columns),
+        covariance=arm,
+        q_deg=measured_q,
+        workspace=workspace,
+        rows=fit.rows_used,
+        nuisance=nuisance,
+        predicted_rms_mm=predicted["rms"],
+        measured_rms_mm=measured["rms"],
+    )
+    for found in (
+        report_warnings.weak_identifiability(design),
+        report_warnings.inconsistent_weights(components),
+    ):
+        if found:
+            warnings.append(found)
+    external = covariance * np.outer(factors, factors)
+    k = len(kept)
+    return Assessment(
+        uncertainties={n: float(u) for n, u in zip(unknowns, spread, strict=True)},
+        sigma_mm=math.sqrt(variance),
+        covariance={
+            "parameters": list(kept),
+            "matrix_mm_deg": external[:k, :k].tolist(),
+            "units": ["deg" if f != 1.0 else "mm" for f in factors[:k]],
+        },
+        predicted_error_mm={
+            **predicted,
+            "at_measured_poses": measured,
+            "workspace": workspace.describe(),
+            "method": "sqrt(trace(J C J^T)) of the probe point, C the full covariance above",
+        },
+        variance_components=[c.to_dict() for c in components],
+        points=points,
+        warnings=warnings,
+        robust=_robust_summary(fit),
+    )

@@ -1,0 +1,150 @@
+"""What a fit is worth, from the solver's own normal matrix: covariance, leverage, predictions.
+
+Everything here reuses the solver's end point (its normal matrix and the blocks' linearisation
+there) instead of a second tall factorisation or forward pass over the observations.
+
+- Covariance of the unknowns: sigma^2 (J^T W J)^-1, sigma^2 the weighted residual sum of squares
+  over (rows used - unknowns); the arm part is the marginal covariance (artefact positions
+  estimated with it). Reported in mm and degrees.
+- Leverage of each row: h = diag(J (J^T J)^-1 J^T), from one triangular solve with the Cholesky
+  factor of the scaled normal matrix. A kind's redundancy is its rows minus its leverages.
+- Variance components: per kind, chi^2 = sum (r / u_stated)^2 over its rows, against a chi-square
+  of the kind's redundancy; the estimated uncertainty is u_stated sqrt(chi^2 / redundancy).
+- Predicted error: the propagated standard uncertainty of the probe point,
+  sqrt(trace(J_p C J_p^T)) in mm, at each pose of the workspace sample (workspace.py).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve, solve_triangular
+from scipy.stats import chi2
+
+from aacmm_daemon.kinematics.jacobian import INDEX, internal_vector, point_jacobian
+from aacmm_daemon.kinematics.parameters import ParameterSet, is_angle
+from aacmm_daemon.kinematics.robust import Groups
+from aacmm_daemon.kinematics.solver import Solution
+
+CONSISTENCY_ALPHA = 0.01
+"""Family-wise false-alarm rate of the per-kind chi-square test (Bonferroni over the kinds)."""
+MIN_REDUNDANCY = 0.5
+"""A kind whose rows are almost all absorbed by the fit (redundancy below this) is not tested."""
+
+
+def to_degrees(names: Sequence[str]) -> np.ndarray:
+    """Per unknown: the factor from internal units (mm, rad) to mm and degrees."""
+    return np.array([math.degrees(1.0) if n in INDEX and is_angle(n) else 1.0 for n in names])
+
+
+def inverse_normal(solution: Solution) -> np.ndarray:
+    """(J^T W J)^-1 of the unknowns, internal units."""
+    n = solution.normal.shape[0]
+    factor = cho_factor(solution.normal, lower=True, check_finite=False)
+    inverse = cho_solve(factor, np.eye(n), check_finite=False)
+    return inverse / np.outer(solution.scales, solution.scales)
+
+
+def leverages(solution: Solution, columns: Sequence[int]) -> np.ndarray:
+    """(m,) leverage of every row of the stacked weighted Jacobian at the solution."""
+    lower = np.linalg.cholesky(solution.normal)
+    size, out, at = solution.normal.shape[0], [], len(columns)
+    for _, arm, own in solution.pieces:
+        jac = np.zeros((arm.shape[0], size))
+        jac[:, : len(columns)] = arm[:, columns]
+        jac[:, at : at + own.shape[1]] = own
+        at += own.shape[1]
+        scaled = (jac / solution.scales).T
+        out.append(np.sum(solve_triangular(lower, scaled, lower=True) ** 2, axis=0))
+    return np.concatenate(out)
+
+
+def point_variances(
+    parameters: ParameterSet, columns: Sequence[int], covariance: np.ndarray, q_deg: np.ndarray
+) -> np.ndarray:
+    """(N,) variance (mm^2) of the probe point at each pose: trace(J_p C J_p^T)."""
+    if len(q_deg) == 0 or not len(columns):
+        return np.zeros(len(q_deg))
+    _, jac = point_jacobian(internal_vector(parameters), np.radians(q_deg))
+    mine = jac[list(columns)]  # (k, 3, N)
+    return np.einsum("acn,ab,bcn->n", mine, covariance, mine)
+
+
+def error_figures(variances: np.ndarray) -> dict[str, float]:
+    return {
+        "rms": float(math.sqrt(max(float(np.mean(variances)), 0.0))),
+        "max": float(math.sqrt(max(float(np.max(variances)), 0.0))),
+    }
+
+
+@dataclass(frozen=True)
+class VarianceComponent:
+    kind: str
+    rows: int
+    redundancy: float
+    chi_square: float
+    stated_mm: float
+    estimated_mm: float | None
+    p_value: float | None
+    consistent: bool | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "rows": self.rows,
+            "redundancy": self.redundancy,
+            "chi_square": self.chi_square,
+            "stated_mm": self.stated_mm,
+            "estimated_mm": self.estimated_mm,
+            "p_value": self.p_value,
+            "consistent": self.consistent,
+        }
+
+
+def variance_components(
+    residuals: np.ndarray,
+    row_weights: np.ndarray,
+    leverage: np.ndarray,
+    groups: Groups,
+    unit_mm: float,
+    stated: Mapping[str, float],
+) -> list[VarianceComponent]:
+    """Per kind: stated against estimated uncertainty, with a two-sided chi-square test.
+
+    `residuals` are the fitted (robust-weighted) rows in units of `unit_mm`; a kind's rows in
+    units of its own stated uncertainty are residual / unit.
+    """
+    row_kind = np.array(groups.kind)[groups.rows]
+    kinds = list(dict.fromkeys(groups.kind))
+    tested = max(len(kinds), 1)
+    components = []
+    for kind in kinds:
+        mine = (row_kind == kind) & (row_weights > 0.0)
+        rows = int(np.count_nonzero(mine))
+        redundancy = float(rows - leverage[mine].sum())
+        value = float(np.sum((residuals[mine] / unit_mm) ** 2))
+        stated_mm = float(stated.get(kind, unit_mm))
+        if redundancy < MIN_REDUNDANCY:
+            components.append(
+                VarianceComponent(kind, rows, redundancy, value, stated_mm, None, None, None)
+            )
+            continue
+        below = float(chi2.cdf(value, redundancy))
+        p_value = float(min(1.0, 2.0 * min(below, 1.0 - below)))
+        components.append(
+            VarianceComponent(
+                kind=kind,
+                rows=rows,
+                redundancy=redundancy,
+                chi_square=value,
+                stated_mm=stated_mm,
+                estimated_mm=stated_mm * math.sqrt(value / redundancy),
+                p_value=p_value,
+                consistent=p_value >= CONSISTENCY_ALPHA / tested,
+            )
+        )
+    return components

@@ -1,0 +1,252 @@
+"""Robust estimation: Huber IRLS with a scale from the data, and a stated rejection rule.
+
+Observations are grouped by point: the three rows of a reference point or a seat touch, the one
+row of a sphere point. A distance (a bar length) is never down-weighted: each one carries the
+scale of the whole calibration, and its consistency is the chi-square test of its kind instead.
+
+Scale. Per kind (reference, seat, sphere), s = 1.4826 · median |r| over the kind's rows, times
+sqrt(m / (m - n)) for the n unknowns fitted to m rows (the residuals of a fit are smaller than
+the noise by that factor on average); a kind with fewer than MIN_SCALE_ROWS rows uses the pooled
+scale of all point rows. The scale is never taken below FLOOR_MM, so rounding in a noise-free
+fit is never an outlier.
+
+Standardised residual of a point with k rows: t = |r| / s (its Mahalanobis length).
+- Rejection: t^2 > chi2_k quantile at 1 - REJECT_ALPHA / G (G points: a family-wise 1 % chance
+  that a clean data set loses a point). A rejected point gets weight 0.
+- Huber: a point with t > c, c^2 the chi2_k quantile at HUBER_QUANTILE, gets weight c / t.
+`auto` fits by plain least squares and switches to the robust fit only when some point is
+beyond the rejection threshold.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from scipy.stats import chi2
+
+from aacmm_daemon.kinematics.errors import CalibrationError
+from aacmm_daemon.kinematics.observations import ResidualBlock
+from aacmm_daemon.kinematics.parameters import ParameterSet
+from aacmm_daemon.kinematics.solver import Solution, solve
+
+Linearisation = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+RobustMode = Literal["off", "huber", "auto"]
+ROBUST_MODES: tuple[str, ...] = ("off", "huber", "auto")
+REJECT_ALPHA = 0.01
+HUBER_QUANTILE = 0.95
+MAD_TO_SIGMA = 1.4826
+MIN_SCALE_ROWS = 30
+FLOOR_MM = 1e-6
+MAX_REWEIGHTS = 20
+WEIGHT_TOLERANCE = 1e-3
+
+
+def check_mode(mode: str) -> RobustMode:
+    if mode not in ROBUST_MODES:
+        raise CalibrationError(f"robust must be one of {', '.join(ROBUST_MODES)}, got {mode!r}")
+    return mode  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class Groups:
+    """Which point each row of the stacked blocks belongs to, and what the points are."""
+
+    rows: np.ndarray
+    """(m,) point index of each row."""
+    kind: tuple[str, ...]
+    """Per point: reference, seat, length or sphere (the uncertainty_mm keys)."""
+    block: np.ndarray
+    local: np.ndarray
+    """Per point: its block, and its index among that block's points."""
+    size: np.ndarray
+    """Per point: its rows."""
+
+    @property
+    def count(self) -> int:
+        return len(self.kind)
+
+    @property
+    def rejectable(self) -> np.ndarray:
+        return np.array([k != "length" for k in self.kind], dtype=bool)
+
+
+def _block_points(block: ResidualBlock) -> tuple[np.ndarray, list[str], np.ndarray]:
+    """Row -> local point, each point's kind, each point's index within its kind."""
+    m = block.equations
+    if block.kind == "reference_points":
+        n = m // 3
+        return np.tile(np.arange(n), 3), ["reference"] * n, np.arange(n)
+    if block.kind.startswith("fixed_points"):
+        n = int(block.poses)  # type: ignore[attr-defined]
+        d = m - 3 * n
+        rows = np.r_[np.tile(np.arange(n), 3), n + np.arange(d)]
+        return rows, ["seat"] * n + ["length"] * d, np.r_[np.arange(n), np.arange(d)]
+    if block.kind == "spheres":
+        return np.arange(m), ["sphere"] * m, np.arange(m)
+    return np.arange(m), ["length"] * m, np.arange(m)
+
+
+def observation_groups(blocks: list[ResidualBlock]) -> Groups:
+    rows, kinds, owner, local = [], [], [], []
+    start = 0
+    for index, block in enumerate(blocks):
+        block_rows, block_kinds, block_local = _block_points(block)
+        rows.append(block_rows + start)
+        kinds += block_kinds
+        owner.append(np.full(len(block_kinds), index))
+        local.append(block_local)
+        start += len(block_kinds)
+    row_index = np.concatenate(rows)
+    return Groups(
+        rows=row_index,
+        kind=tuple(kinds),
+        block=np.concatenate(owner),
+        local=np.concatenate(local),
+        size=np.bincount(row_index, minlength=len(kinds)),
+    )
+
+
+def _mad_scale(values: np.ndarray) -> float:
+    return MAD_TO_SIGMA * float(np.median(np.abs(values))) if values.size else 0.0
+
+
+def standardised(
+    residuals: np.ndarray, groups: Groups, unknowns: int, weights: np.ndarray
+) -> tuple[np.ndarray, dict[str, float]]:
+    """Each point's t = |r| / s, and the robust scale of each kind (weighted residual units)."""
+    kind = np.array(groups.kind)
+    row_kind = kind[groups.rows]
+    used = weights[groups.rows] > 0.0
+    rows = int(np.count_nonzero(used))
+    inflation = np.sqrt(rows / (rows - unknowns)) if rows > unknowns else 1.0
+    point_rows = groups.rejectable[groups.rows] & used
+    pooled = _mad_scale(residuals[point_rows]) * inflation
+    scales: dict[str, float] = {}
+    for name in dict.fromkeys(groups.kind):
+        mine = (row_kind == name) & used
+        own = _mad_scale(residuals[mine]) * inflation
+        scales[name] = float(
+            max(own if np.count_nonzero(mine) >= MIN_SCALE_ROWS else pooled, FLOOR_MM)
+        )
+    per_point = np.array([scales[k] for k in groups.kind])
+    squares = np.bincount(groups.rows, residuals * residuals, minlength=groups.count)
+    return np.sqrt(squares) / per_point, scales
+
+
+def thresholds(groups: Groups) -> tuple[np.ndarray, np.ndarray]:
+    """Per point: the rejection threshold k and the Huber corner c (in units of t)."""
+    points = max(int(np.count_nonzero(groups.rejectable)), 1)
+    size = np.maximum(groups.size, 1)
+    reject = np.sqrt(chi2.ppf(1.0 - REJECT_ALPHA / points, size))
+    corner = np.sqrt(chi2.ppf(HUBER_QUANTILE, size))
+    return reject, corner
+
+
+def huber_weights(t: np.ndarray, groups: Groups) -> np.ndarray:
+    reject, corner = thresholds(groups)
+    weights = np.where(t > corner, corner / np.maximum(t, 1e-300), 1.0)
+    weights[t > reject] = 0.0
+    weights[~groups.rejectable] = 1.0
+    return weights
+
+
+class Reweighted:
+    """A block whose rows are multiplied by the square roots of robust point weights."""
+
+    def __init__(self, block: ResidualBlock, row_weights: np.ndarray) -> None:
+        self.block = block
+        self.kind = block.kind
+        self.equations = block.equations
+        self.nuisance_names = block.nuisance_names
+        self._root = np.sqrt(row_weights)
+
+    def nuisance_start(self, parameters: ParameterSet) -> np.ndarray:
+        return self.block.nuisance_start(parameters)
+
+    def generic_jacobian(self, parameters: ParameterSet) -> Linearisation:
+        return self.block.generic_jacobian(parameters)
+
+    def linearise(self, parameters: ParameterSet, nuisance: np.ndarray) -> Linearisation:
+        r, arm, own = self.block.linearise(parameters, nuisance)
+        root = self._root
+        return r * root, arm * root[:, None], own * root[:, None]
+
+
+def row_weights(
+    weights: np.ndarray, groups: Groups, blocks: list[ResidualBlock]
+) -> list[np.ndarray]:
+    """Point weights spread over each block's rows."""
+    per_row = weights[groups.rows]
+    out, start = [], 0
+    for block in blocks:
+        out.append(per_row[start : start + block.equations])
+        start += block.equations
+    return out
+
+
+@dataclass(frozen=True)
+class RobustFit:
+    """The final solution, every point's weight and standardised residual, and how it came."""
+
+    solution: Solution
+    groups: Groups
+    weights: np.ndarray
+    standardised: np.ndarray
+    scales: dict[str, float]
+    mode: str
+    robust: bool
+    reweights: int
+
+    @property
+    def outliers(self) -> np.ndarray:
+        reject, _ = thresholds(self.groups)
+        return (self.standardised > reject) & self.groups.rejectable
+
+    @property
+    def rows_used(self) -> int:
+        return int(np.count_nonzero(self.weights[self.groups.rows] > 0.0))
+
+
+def _raw_residuals(blocks: list[ResidualBlock], solution: Solution) -> np.ndarray:
+    return np.concatenate(
+        [b.linearise(solution.parameters, n)[0] for b, n in zip(blocks, solution.nuisance)]
+    )
+
+
+def robust_fit(
+    blocks: list[ResidualBlock],
+    solution: Solution,
+    kept: list[int],
+    mode: RobustMode,
+    max_iterations: int,
+) -> RobustFit:
+    """Reweight a least-squares solution by Huber IRLS when `mode` asks (or `auto` finds) it."""
+    groups = observation_groups(blocks)
+    unknowns = solution.normal.shape[0]
+    weights = np.ones(groups.count)
+    t, scales = standardised(
+        np.concatenate([p[0] for p in solution.pieces]), groups, unknowns, weights
+    )
+    reject, _ = thresholds(groups)
+    robust = mode == "huber" or (mode == "auto" and bool(np.any((t > reject) & groups.rejectable)))
+    rounds = 0
+    while robust and rounds < MAX_REWEIGHTS and solution.converged:
+        new = huber_weights(t, groups)
+        if rounds and float(np.max(np.abs(new - weights))) < WEIGHT_TOLERANCE:
+            break
+        weights, rounds = new, rounds + 1
+        weighted: list[ResidualBlock] = [
+            Reweighted(b, w) for b, w in zip(blocks, row_weights(weights, groups, blocks))
+        ]
+        solution = solve(
+            weighted,
+            solution.parameters,
+            kept,
+            nuisance=solution.nuisance,
+            max_iterations=max_iterations,
+        )
+        t, scales = standardised(_raw_residuals(blocks, solution), groups, unknowns, weights)
+    return RobustFit(solution, groups, weights, t, scales, mode, robust, rounds)

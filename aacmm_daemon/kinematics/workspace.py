@@ -1,0 +1,98 @@
+"""The workspace a calibration is judged over: a seeded sample of reachable poses.
+
+The predicted error of a calibration is the propagated point uncertainty over this sample, so
+it says what the identified geometry is worth where the arm will measure, not only where it was
+calibrated. The sample is WORKSPACE_POSES poses drawn uniformly within the joint ranges (the
+paper's: every joint over [-180, 180] degrees) with a fixed seed, keeping those whose probe tip
+is above the arm's mounting plane (z >= 0 in the base frame, nominal geometry): an arm on a
+table or a tripod cannot reach below it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from aacmm_daemon.kinematics.forward import probe_points
+from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
+
+JOINT_RANGES_DEG: tuple[tuple[float, float], ...] = ((-180.0, 180.0),) * JOINTS
+WORKSPACE_POSES = 1000
+WORKSPACE_SEED = 20261217
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """Joint ranges (degrees) and the seeded sample drawn within them."""
+
+    ranges_deg: tuple[tuple[float, float], ...] = JOINT_RANGES_DEG
+    poses: int = WORKSPACE_POSES
+    seed: int = WORKSPACE_SEED
+    _cache: dict[str, np.ndarray] = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def low(self) -> np.ndarray:
+        return np.array([r[0] for r in self.ranges_deg])
+
+    @property
+    def high(self) -> np.ndarray:
+        return np.array([r[1] for r in self.ranges_deg])
+
+    def draw(self, count: int, rng: np.random.Generator) -> np.ndarray:
+        """`count` poses uniform within the ranges (degrees); reachability not checked."""
+        return self.low + (self.high - self.low) * rng.uniform(0.0, 1.0, (count, JOINTS))
+
+    def sample(self, parameters: ParameterSet) -> np.ndarray:
+        """The reachable sample for this geometry (probe above the mounting plane), degrees."""
+        key = repr(parameters.to_dict())
+        if key not in self._cache:
+            rng = np.random.default_rng(self.seed)
+            found: list[np.ndarray] = []
+            total = 0
+            while total < self.poses:
+                q = self.draw(2 * self.poses, rng)
+                q = q[probe_points(parameters, q)[:, 2] >= 0.0]
+                found.append(q)
+                total += len(q)
+            self._cache.clear()
+            self._cache[key] = np.vstack(found)[: self.poses]
+        return self._cache[key]
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "poses": self.poses,
+            "seed": self.seed,
+            "joint_ranges_deg": [list(r) for r in self.ranges_deg],
+            "rule": "uniform within the joint ranges, seeded; kept when the probe tip is above "
+            "the mounting plane (z >= 0 mm in the base frame)",
+        }
+
+
+def coverage(q_deg: np.ndarray, workspace: Workspace) -> list[tuple[float, float, float]]:
+    """Per joint: the captured range (min, max, degrees) and its fraction of the joint range."""
+    low, high = q_deg.min(axis=0), q_deg.max(axis=0)
+    span = workspace.high - workspace.low
+    return [
+        (float(lo), float(hi), float((hi - lo) / s))
+        for lo, hi, s in zip(low, high, span, strict=True)
+    ]
+
+
+def joint_of(name: str) -> int | None:
+    """The joint (1-based) a parameter belongs to: a trailing joint number, if any."""
+    digits = name.rstrip("_").split("_")[0]
+    tail = "".join(ch for ch in reversed(digits) if ch.isdigit())[::-1]
+    if not tail:
+        return None
+    joint = int(tail)
+    return joint if 1 <= joint <= JOINTS else None
+
+
+def joints_named(names: Sequence[str]) -> list[int]:
+    return sorted({j for j in map(joint_of, names) if j is not None})
+
+
+DEFAULT_WORKSPACE = Workspace()
