@@ -212,7 +212,10 @@ class RobustFit:
 
 def _raw_residuals(blocks: list[ResidualBlock], solution: Solution) -> np.ndarray:
     return np.concatenate(
-        [b.linearise(solution.parameters, n)[0] for b, n in zip(blocks, solution.nuisance)]
+        [
+            b.linearise(solution.parameters, n)[0]
+            for b, n in zip(blocks, solution.nuisance, strict=True)
+        ]
     )
 
 
@@ -239,7 +242,8 @@ def robust_fit(
             break
         weights, rounds = new, rounds + 1
         weighted: list[ResidualBlock] = [
-            Reweighted(b, w) for b, w in zip(blocks, row_weights(weights, groups, blocks))
+            Reweighted(b, w)
+            for b, w in zip(blocks, row_weights(weights, groups, blocks), strict=True)
         ]
         solution = solve(
             weighted,
