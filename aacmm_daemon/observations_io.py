@@ -11,18 +11,20 @@ import io
 import json
 import math
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from aacmm_daemon.kinematics.artefacts import FixedPointObservation
-from aacmm_daemon.kinematics.observation_set import ObservationSet
+from aacmm_daemon.kinematics.observation_set import ObservationSet, ReferencePointTable
 from aacmm_daemon.kinematics.parameters import ParameterSet
 
 JOINT_COLUMNS = tuple(f"q{i}_deg" for i in range(1, 7))
 POINT_COLUMNS = ("x_mm", "y_mm", "z_mm")
 OBSERVATION_COLUMNS = JOINT_COLUMNS + POINT_COLUMNS
+UNCERTAINTY_COLUMN = "uncertainty_mm"
 
 
 class ObservationFileError(ValueError):
@@ -97,13 +99,38 @@ def read_joints(path: str | Path) -> np.ndarray:
     return parse_csv(Path(path).read_text(encoding="utf-8"), JOINT_COLUMNS, str(path))
 
 
-def read_observations(path: str | Path) -> ObservationSet:
-    """An observation set from its JSON (`.json`) or from an observations CSV (reference points)."""
+def _header(text: str) -> list[str]:
+    for row in csv.reader(io.StringIO(text.removeprefix("\ufeff"))):
+        if any(cell.strip() for cell in row):
+            return [cell.strip() for cell in row]
+    return []
+
+
+def read_observations(path: str | Path, reference_mm: float | None = None) -> ObservationSet:
+    """An observation set from its JSON (`.json`) or from an observations CSV (reference points).
+
+    A CSV may carry an `uncertainty_mm` column: each reference point's standard uncertainty.
+    `reference_mm` states the reference instrument's uncertainty for every point that does not
+    state its own (it replaces the JSON's `uncertainty_mm.reference`).
+    """
     file = Path(path)
     if file.suffix.lower() == ".json":
-        return ObservationSet.from_dict(_document(file), str(file))
-    table = parse_csv(file.read_text(encoding="utf-8"), OBSERVATION_COLUMNS, str(file))
-    return ObservationSet.from_reference_points(table[:, :6], table[:, 6:])
+        observations = ObservationSet.from_dict(_document(file), str(file))
+    else:
+        text = file.read_text(encoding="utf-8")
+        columns = OBSERVATION_COLUMNS
+        if UNCERTAINTY_COLUMN in _header(text):
+            columns = (*OBSERVATION_COLUMNS, UNCERTAINTY_COLUMN)
+        table = parse_csv(text, columns, str(file))
+        spread = table[:, 9] if table.shape[1] > 9 else np.array(math.nan)
+        observations = ObservationSet(
+            reference_points=ReferencePointTable(table[:, :6], table[:, 6:9], spread)
+        )
+    if reference_mm is None:
+        return observations
+    return replace(
+        observations, uncertainty_mm={**observations.uncertainty_mm, "reference": reference_mm}
+    )
 
 
 def read_cone(path: str | Path) -> FixedPointObservation:

@@ -39,6 +39,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "probe_x,probe_y)",
     )
     parser.add_argument(
+        "--robust",
+        choices=("off", "huber", "auto"),
+        default="auto",
+        help="off: plain least squares; huber: Huber IRLS with outlier rejection; auto "
+        "(default): robust only when some point is beyond the rejection rule",
+    )
+    parser.add_argument(
+        "--reference-uncertainty",
+        type=float,
+        metavar="MM",
+        help="standard uncertainty of the reference instrument, mm (default 0.005; a CSV "
+        "column uncertainty_mm states it per point)",
+    )
+    parser.add_argument(
+        "--operator", metavar="NAME", help="who ran the calibration (kept in the report)"
+    )
+    parser.add_argument(
         "--probe-only",
         action="store_true",
         help="identify only the probe offset from one cone touched in several articulations",
@@ -77,6 +94,7 @@ def _report(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
 
     from aacmm_daemon.kinematics import format_report, identify, identify_probe
     from aacmm_daemon.observations_io import read_cone, read_observations, read_parameter_set
+    from aacmm_daemon.services.traceability import traceability
 
     nominal = read_parameter_set(args.nominal)
     if args.probe_only:
@@ -85,10 +103,16 @@ def _report(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
         cone = read_cone(args.observations)
         report = identify_probe(nominal, cone.q_deg, uncertainty_mm=cone.uncertainty_mm).to_dict()
         return report, _probe_text(report)
-    observations = read_observations(args.observations)
+    observations = read_observations(args.observations, args.reference_uncertainty)
     validation = None if args.validation is None else read_observations(args.validation)
-    result = identify(nominal, observations=observations, free=args.free, validation=validation)
-    report = result.to_dict()
+    result = identify(
+        nominal,
+        observations=observations,
+        free=args.free,
+        validation=validation,
+        robust=args.robust,
+    )
+    report = {**result.to_dict(), **traceability(operator=args.operator)}
     return report, format_report(report)
 
 

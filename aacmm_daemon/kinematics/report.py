@@ -144,6 +144,36 @@ def _artefact_lines(artefacts: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def _trust_lines(report: dict[str, Any]) -> list[str]:
+    """Predicted error, variance components, robust fitting and the warnings."""
+    lines: list[str] = []
+    predicted = report.get("predicted_error_mm")
+    if predicted:
+        sample = predicted["workspace"]
+        lines.append(
+            f"Predicted error over the workspace ({sample['poses']} seeded poses within the "
+            f"joint ranges): rms {1e3 * predicted['rms']:.3g} µm, max {1e3 * predicted['max']:.3g}"
+            f" µm (at the measured poses rms {1e3 * predicted['at_measured_poses']['rms']:.3g} µm)"
+        )
+    for c in report.get("variance_components", []):
+        estimated = c["estimated_mm"]
+        lines.append(
+            f"  {c['kind']:<10} stated {1e3 * c['stated_mm']:.3g} µm, estimated "
+            + ("-" if estimated is None else f"{1e3 * estimated:.3g} µm")
+            + f" (chi-square {c['chi_square']:.3g} on {c['redundancy']:.3g} dof)"
+        )
+    robust = report.get("robust")
+    if robust:
+        state = (
+            "applied" if robust["applied"] else "not needed" if robust["mode"] == "auto" else "off"
+        )
+        lines.append(f"Robust fitting ({robust['mode']}): {state}; {robust['outliers']} outlier(s)")
+    warnings = report.get("warnings", [])
+    lines.append("Warnings:" if warnings else "No warnings.")
+    lines += [f"  [{w['code']}] {w['message']}" for w in warnings]
+    return lines
+
+
 def format_report(report: dict[str, Any]) -> str:
     """A plain-text report: rank, singular values, fixed parameters, values, residual tables."""
     solver = report["solver"]
@@ -196,4 +226,5 @@ def format_report(report: dict[str, Any]) -> str:
         validation = report["validation"]
         lines += _stats_table("Residuals on the validation poses", validation, validation["poses"])
         lines += _kind_lines("Validation per kind (before | after)", validation["by_kind"])
+    lines += _trust_lines(report)
     return "\n".join(lines)

@@ -14,11 +14,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+from threadpoolctl import threadpool_limits
+
 from aacmm_daemon.kinematics import ParameterSet
 from aacmm_daemon.kinematics import identify as identify_geometry
+from aacmm_daemon.kinematics.report_warnings import outliers as outliers_warning
 from aacmm_daemon.services.errors import ActivationRefusedError, InvalidInputError, NotFoundError
 from aacmm_daemon.services.observations import ObservationData, collect
 from aacmm_daemon.services.parameters import ParameterService
+from aacmm_daemon.services.traceability import traceability
 from aacmm_daemon.store import CalibrationRecord, ParameterRecord, Store
 
 _FIGURE = {True: "distance error", False: "artefact residual"}
@@ -27,6 +31,20 @@ _FIGURE = {True: "distance error", False: "artefact residual"}
 def _identify_input(data: ObservationData) -> object:
     """Validation data for `identify`: a reference pair, or an observation set."""
     return data.references() if data.reference_only else data.observation_set()
+
+
+def _label_points(report: dict[str, Any], data: ObservationData) -> None:
+    """Give the report's points their session and point ids, so a client can delete one."""
+    points, ids = report["points"], data.point_ids()
+    if len(ids) != len(points):
+        return
+    for entry, (session_id, point_id) in zip(points, ids, strict=True):
+        entry["session_id"], entry["point_id"] = session_id, point_id
+    robust = report["robust"]
+    relabelled = outliers_warning(points, robust["mode"], robust["applied"])
+    report["warnings"] = [
+        relabelled if w["code"] == "outliers" and relabelled else w for w in report["warnings"]
+    ]
 
 
 class CalibrationService:
@@ -41,25 +59,37 @@ class CalibrationService:
         session_ids: Sequence[int],
         validation_session_ids: Sequence[int] = (),
         free: Sequence[str] | None = None,
+        *,
+        robust: str = "auto",
+        reference_uncertainty_mm: float | None = None,
+        operator: str | None = None,
     ) -> CalibrationRecord:
         """Identify from sessions of any kinds, then store the candidate set and the report.
 
         Reference points alone go to `identify` as (q_deg, reference_mm), as in the paper;
-        any artefact makes it an observation set. CalibrationError escapes (a 422).
+        any artefact, or an uncertainty stated with a session, makes it an observation set.
+        `reference_uncertainty_mm` is the reference instrument's standard uncertainty for the
+        reference points whose session states none. CalibrationError escapes (a 422).
         """
         fit_ids, check_ids = list(session_ids), list(validation_session_ids)
         nominal_id, nominal = self._parameters.active()
         fit = collect(self._store, fit_ids, nominal)
         validation = collect(self._store, check_ids, nominal) if check_ids else None
-        options: dict[str, Any] = {}
+        options: dict[str, Any] = {"robust": robust}
         if validation is not None:
             options["validation"] = _identify_input(validation)
         if free is not None:
             options["free"] = list(free)
-        if fit.reference_only:
-            result = identify_geometry(nominal, *fit.references(), **options)
-        else:
-            result = identify_geometry(nominal, observations=fit.observation_set(), **options)
+        with threadpool_limits(limits=1):
+            if fit.reference_only and not fit.states_uncertainty:
+                result = identify_geometry(
+                    nominal, *fit.references(), uncertainty_mm=reference_uncertainty_mm, **options
+                )
+            else:
+                document = fit.observation_set()
+                if reference_uncertainty_mm is not None:
+                    document["uncertainty_mm"] = {"reference": reference_uncertainty_mm}
+                result = identify_geometry(nominal, observations=document, **options)
         sessions = ", ".join(str(i) for i in fit_ids)
         candidate = result.parameters.with_extras(
             name=f"calibration of session {sessions}", nominal_parameter_set_id=nominal_id
@@ -73,7 +103,13 @@ class CalibrationService:
             **result.to_dict(),
             "nominal_parameter_set_id": nominal_id,
             "observations": [c.to_dict() for c in fit.contributions],
+            **traceability(
+                operator=operator,
+                sessions=fit.artefacts + ([] if validation is None else validation.artefacts),
+                parameter_sets={"nominal": nominal_id, "identified": record.id},
+            ),
         }
+        _label_points(report, fit)
         if validation is not None:
             report["validation_observations"] = [c.to_dict() for c in validation.contributions]
         return self._store.add_calibration(report, fit_ids, check_ids, record.id)

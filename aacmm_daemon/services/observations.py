@@ -33,6 +33,7 @@ from aacmm_daemon.services.artefacts import (
 )
 from aacmm_daemon.services.errors import InvalidInputError, NotFoundError
 from aacmm_daemon.services.exports import joint_angles, reference_observations
+from aacmm_daemon.services.traceability import artefact_entry
 from aacmm_daemon.store import Session, Store, StoredPoint
 from aacmm_daemon.verification import VerificationError, fit_sphere
 
@@ -70,6 +71,12 @@ class ObservationData:
     distances: list[tuple[str, str, float]] = field(default_factory=list)
     spheres: list[tuple[str, float, np.ndarray]] = field(default_factory=list)
     contributions: list[Contribution] = field(default_factory=list)
+    reference_uncertainty_mm: list[float | None] = field(default_factory=list)
+    """Per reference session: its instrument's stated uncertainty (None: not stated)."""
+    uncertainty_mm: dict[str, float] = field(default_factory=dict)
+    """Stated uncertainties of fixed points, spheres and distances, by observation id."""
+    artefacts: list[dict[str, Any]] = field(default_factory=list)
+    """Per session: its artefact's id, certificate, stated uncertainty and temperature."""
 
     @property
     def reference_only(self) -> bool:
@@ -86,24 +93,51 @@ class ObservationData:
         """The observation-set JSON of INTERFACES.md (only the non-empty lists)."""
         document: dict[str, Any] = {}
         if self.reference_q_deg:
-            q, xyz = self.references()
             document["reference_points"] = [
-                {"q_deg": row, "xyz_mm": point}
+                {"q_deg": row, "xyz_mm": point, **_stated(u)}
+                for q, xyz, u in zip(
+                    self.reference_q_deg,
+                    self.reference_mm,
+                    self.reference_uncertainty_mm,
+                    strict=True,
+                )
                 for row, point in zip(q.tolist(), xyz.tolist(), strict=True)
             ]
+        stated = self.uncertainty_mm
         if self.fixed_points:
             document["fixed_points"] = [
-                {"id": i, "q_deg": q.tolist()} for i, q in self.fixed_points
+                {"id": i, "q_deg": q.tolist(), **_stated(stated.get(i))}
+                for i, q in self.fixed_points
             ]
         if self.distances:
             document["distances"] = [
-                {"between": [a, b], "length_mm": length} for a, b, length in self.distances
+                {"between": [a, b], "length_mm": length, **_stated(stated.get(f"{a}|{b}"))}
+                for a, b, length in self.distances
             ]
         if self.spheres:
             document["spheres"] = [
-                {"id": i, "center_radius_mm": r, "q_deg": q.tolist()} for i, r, q in self.spheres
+                {"id": i, "center_radius_mm": r, "q_deg": q.tolist(), **_stated(stated.get(i))}
+                for i, r, q in self.spheres
             ]
         return document
+
+    @property
+    def states_uncertainty(self) -> bool:
+        """Whether any session stated an uncertainty (then only an observation set says it)."""
+        return bool(self.uncertainty_mm) or any(
+            u is not None for u in self.reference_uncertainty_mm
+        )
+
+    def point_ids(self) -> list[tuple[int, int]]:
+        """(session id, point id) of every point in the order the report's `points` lists them:
+        reference points, then seat touches, then sphere points."""
+        return [
+            (c.session_id, point)
+            for observation in ("reference_points", "fixed_point", "sphere")
+            for c in self.contributions
+            if c.observation == observation
+            for point in c.point_ids
+        ]
 
     def consistency_rms_mm(self, parameters: ParameterSet) -> float:
         """Pooled rms (mm) of every residual the data defines without knowing the artefacts'
@@ -129,6 +163,10 @@ class ObservationData:
         return float(math.sqrt(np.mean(residuals * residuals)))
 
 
+def _stated(value: float | None) -> dict[str, float]:
+    return {} if value is None else {"uncertainty_mm": float(value)}
+
+
 def _ids(points: Sequence[StoredPoint]) -> tuple[int, ...]:
     return tuple(p.id for p in points)
 
@@ -147,6 +185,7 @@ def add_session(
     """Add one session's observations; `parameters` only tells a bar's two ends apart."""
     kind = session.kind
     name = None if session.artefact is None else session.artefact.get("id")
+    stated = None if session.artefact is None else session.artefact.get("uncertainty_mm")
     label = f"{name}@s{session.id}"
     if kind in REFERENCE_KINDS:
         q, reference = reference_observations(points)
@@ -157,6 +196,7 @@ def add_session(
             )
         data.reference_q_deg.append(q)
         data.reference_mm.append(reference)
+        data.reference_uncertainty_mm.append(stated)
         referenced = [p for p in points if p.reference_mm is not None]
         data.contributions.append(
             Contribution(session.id, kind, "reference_points", name, _ids(referenced))
@@ -164,6 +204,8 @@ def add_session(
     elif kind in SEAT_KINDS:
         require_points(session, points, MIN_SEAT_POINTS)
         data.fixed_points.append((label, joint_angles(points)))
+        if stated is not None:
+            data.uncertainty_mm[label] = stated
         contribution = Contribution(session.id, kind, "fixed_point", label, _ids(points))
         data.contributions.append(contribution)
     elif kind in BAR_KINDS:
@@ -179,11 +221,15 @@ def add_session(
                 )
             )
         data.distances.append((labels[0], labels[1], float(artefact["length_mm"])))
+        if stated is not None:
+            data.uncertainty_mm[f"{labels[0]}|{labels[1]}"] = stated
         data.contributions.append(Contribution(session.id, kind, "distance", label, ()))
     elif kind in SPHERE_KINDS:
         artefact = artefact_of(session)
         require_points(session, points, MIN_SPHERE_POINTS)
         data.spheres.append((label, float(artefact["center_radius_mm"]), joint_angles(points)))
+        if stated is not None:
+            data.uncertainty_mm[label] = stated
         data.contributions.append(Contribution(session.id, kind, "sphere", label, _ids(points)))
     else:
         raise InvalidInputError(
@@ -196,4 +242,5 @@ def collect(store: Store, session_ids: Sequence[int], parameters: ParameterSet) 
     for session_id in session_ids:
         session, points = load_session(store, session_id)
         add_session(data, session, points, parameters)
+        data.artefacts.append(artefact_entry(session.id, session.kind, session.artefact))
     return data

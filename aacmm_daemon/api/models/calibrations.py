@@ -51,6 +51,23 @@ class CalibrationRequest(RequestBody):
         "whole arm leaves unobservable, e.g. theta1 and d1)",
     )
 
+    robust: Literal["off", "huber", "auto"] = Field(
+        default="auto",
+        description="off: plain least squares; huber: Huber IRLS with a MAD scale and outlier "
+        "rejection (weight 0 beyond the chi-square rule); auto: robust only when some point "
+        "is beyond the rejection rule",
+    )
+    reference_uncertainty_mm: float | None = Field(
+        default=None,
+        gt=0.0,
+        le=100.0,
+        description="standard uncertainty of the reference instrument, mm, for reference "
+        "points whose session's artefact states none (default 0.005)",
+    )
+    operator: str | None = Field(
+        default=None, max_length=200, description="who ran the calibration (kept in the report)"
+    )
+
     @model_validator(mode="after")
     def _sessions(self) -> CalibrationRequest:
         if not self.fit_ids():
@@ -152,6 +169,44 @@ class CalibrationReport(Response):
     validation: Residuals | None = Field(
         default=None, description="on the validation session, when one was given"
     )
+    warnings: list[ReportWarning] = Field(default_factory=list)
+    points: list[ReportPoint] = Field(default_factory=list)
+    covariance: Covariance | None = Field(default=None)
+    predicted_error_mm: PredictedError | None = Field(
+        default=None, description="over the workspace sample stated in its 'workspace' entry"
+    )
+
+
+class ReportWarning(Response):
+    model_config = ConfigDict(extra="allow")
+
+    code: Literal["weak_identifiability", "few_poses", "outliers", "inconsistent_weights"]
+    message: str = Field(description="what is wrong and what to do about it")
+
+
+class ReportPoint(Response):
+    model_config = ConfigDict(extra="allow")
+
+    index: int = Field(description="position among the calibration's points")
+    session_id: int | None
+    point_id: int | None = Field(description="the stored point (DELETE it and refit)")
+    residual_mm: list[float] = Field(description="[dx, dy, dz] after the fit, mm")
+    weight: float = Field(description="robust weight: 1 normal, 0 rejected")
+    outlier: bool
+
+
+class Covariance(Response):
+    model_config = ConfigDict(extra="allow")
+
+    parameters: list[str] = Field(description="the identified parameters, in matrix order")
+    matrix_mm_deg: list[list[float]] = Field(description="covariance in mm and degrees")
+
+
+class PredictedError(Response):
+    model_config = ConfigDict(extra="allow")
+
+    rms: float = Field(description="rms propagated point uncertainty over the workspace, mm")
+    max: float = Field(description="largest propagated point uncertainty there, mm")
 
 
 class CalibrationList(Response):

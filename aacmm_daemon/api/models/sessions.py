@@ -54,19 +54,38 @@ ArtefactId = Annotated[
 ]
 
 
-class ReferenceArtefact(RequestBody):
+class Traced(RequestBody):
+    """Traceability fields any artefact (or reference instrument) may carry."""
+
+    certificate: str | None = Field(
+        default=None, max_length=200, description="calibration certificate id, kept in reports"
+    )
+    uncertainty_mm: float | None = Field(
+        default=None,
+        gt=0.0,
+        le=100.0,
+        description="standard uncertainty, mm: of each reference coordinate (reference), of a "
+        "seating (cone, spat), of the length (length_bar), of a sphere point (sphere); "
+        "weights the calibration",
+    )
+    temperature_c: float | None = Field(
+        default=None, ge=-50.0, le=100.0, description="artefact temperature when measured, °C"
+    )
+
+
+class ReferenceArtefact(Traced):
     """`reference` sessions: which instrument gave the references."""
 
     id: ArtefactId | None = Field(default=None, description="the reference instrument")
 
 
-class SeatArtefact(RequestBody):
+class SeatArtefact(Traced):
     """`cone` and `spat` sessions: one conical seat."""
 
     id: ArtefactId = Field(description="the seat, e.g. 'cone-A'")
 
 
-class LengthBarArtefact(RequestBody):
+class LengthBarArtefact(Traced):
     """`length_bar` sessions: a calibrated bar between two seats."""
 
     id: ArtefactId = Field(description="the bar, e.g. 'bar-600'")
@@ -86,7 +105,7 @@ class LengthBarArtefact(RequestBody):
         return ends
 
 
-class SphereArtefact(RequestBody):
+class SphereArtefact(Traced):
     """`sphere` and `location` sessions: a calibrated sphere touched from outside."""
 
     id: ArtefactId = Field(description="the sphere, e.g. 'S1'")

@@ -1,0 +1,66 @@
+"""A calibration over HTTP that can be trusted: a blunder flagged with its ids, then deleted."""
+
+from __future__ import annotations
+
+import httpx
+import numpy as np
+from api_helpers import move_to, problem, truth
+
+POSES = 30
+BLUNDER = 11
+
+
+def test_a_blunder_is_flagged_with_its_session_and_point_ids_and_deleting_it_clears_it(
+    http: httpx.Client,
+) -> None:
+    session = http.post(
+        "/v1/sessions",
+        json={
+            "name": "tracker",
+            "kind": "reference",
+            "artefact": {"id": "tracker-1", "certificate": "CERT-42", "temperature_c": 20.5},
+        },
+    ).json()["id"]
+    rng = np.random.default_rng(12)
+    poses = rng.uniform(-150.0, 150.0, size=(POSES, 6))
+    noise = rng.normal(0.0, 0.002, size=(POSES, 3))
+    point_ids = []
+    for k, (q, offset) in enumerate(zip(poses.tolist(), noise, strict=True)):
+        move_to(http, q)
+        reference = np.array(truth(http)) + offset + (k == BLUNDER) * np.array([1.0, 0.0, 0.0])
+        response = http.post(
+            f"/v1/sessions/{session}/points", json={"reference_mm": reference.tolist()}
+        )
+        assert response.status_code == 201, response.text
+        point_ids.append(response.json()["id"])
+
+    body = {"session_id": session, "reference_uncertainty_mm": 0.002, "operator": "A. Tech"}
+    report = http.post("/v1/calibrations", json=body)
+    assert report.status_code == 201, report.text
+    found = report.json()
+    flagged = [p for p in found["points"] if p["outlier"]]
+    assert [(p["session_id"], p["point_id"]) for p in flagged] == [(session, point_ids[BLUNDER])]
+    assert flagged[0]["weight"] == 0.0 and abs(flagged[0]["residual_mm"][0] + 1.0) < 0.05
+    assert [p["point_id"] for p in found["points"]] == point_ids
+    warning = next(w for w in found["warnings"] if w["code"] == "outliers")
+    assert warning["point_ids"] == [point_ids[BLUNDER]]
+    assert len(found["covariance"]["matrix_mm_deg"]) == len(found["covariance"]["parameters"])
+    assert 0.0 < found["predicted_error_mm"]["rms"] <= found["predicted_error_mm"]["max"]
+    trace = found["traceability"]
+    assert trace["operator"] == "A. Tech" and trace["certificates"] == ["CERT-42"]
+    assert trace["temperature_c"] == {"min": 20.5, "max": 20.5}
+    assert trace["parameter_sets"]["identified"] == found["parameter_set_id"]
+    stored = http.get(f"/v1/calibrations/{found['id']}").json()
+    assert stored["points"] == found["points"]
+
+    plain = http.post("/v1/calibrations", json={**body, "robust": "off"}).json()
+    assert all(p["weight"] == 1.0 for p in plain["points"])
+    assert plain["robust"]["applied"] is False
+    problem(http.post("/v1/calibrations", json={**body, "robust": "maybe"}), 422)
+
+    deleted = http.delete(f"/v1/sessions/{session}/points/{point_ids[BLUNDER]}")
+    assert deleted.status_code in (200, 204)
+    again = http.post("/v1/calibrations", json=body).json()
+    assert not any(p["outlier"] for p in again["points"])
+    assert "outliers" not in [w["code"] for w in again["warnings"]]
+    assert again["robust"]["applied"] is False
