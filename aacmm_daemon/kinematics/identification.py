@@ -172,7 +172,21 @@ def _data(
             "uncertainty_mm per kind or per item instead"
         )
     data = ObservationSet.coerce(observations)
-    return _Data(data.blocks(), data.describe(), data.unit_mm, dict(data.uncertainty_mm))
+    return _Data(data.blocks(), data.describe(), data.unit_mm, _stated(data))
+
+
+def _stated(data: ObservationSet) -> dict[str, float]:
+    """Per kind, the median stated uncertainty over its items (the set's value where unstated)."""
+    u = data.uncertainty_mm
+    items: dict[str, list[float]] = {
+        "seat": [p.uncertainty_mm or u["seat"] for p in data.fixed_points],
+        "length": [d.uncertainty_mm or u["length"] for d in data.distances],
+        "sphere": [s.uncertainty_mm or u["sphere"] for s in data.spheres],
+    }
+    if data.reference_points is not None:
+        spread = data.reference_points.uncertainty_mm
+        items["reference"] = np.where(np.isnan(spread), u["reference"], spread).tolist()
+    return {k: float(np.median(v)) if v else u[k] for k, v in {**u, **items}.items()}
 
 
 def _check_counts(data: _Data, names: Sequence[str]) -> None:
