@@ -15,6 +15,12 @@ and prints the figures as JSON (mm):
   length      E_Uni: row i of --joints and row i of --joints-b are the two ends of bar placement i
   volumetric  the ASME volumetric test: as length, named as in ASME B89.4.22
 
+Every test takes --mpe MM (the arm's maximum permissible error for its decision figure; the
+JSON then carries "pass", "mpe_mm" and "checks"). spat and sphere take several --joints files,
+one per position, and keep the worst; --procedure NAME (spat, sphere, location) checks the
+files against a standard's plan (asme-b89.4.22-spat, iso10360-12-probing, iso10360-12-l-dia)
+and says what is missing. spat also prints range_mm {x,y,z} (max - min) and two_delta_max_mm.
+
 Errors print one line on stderr and exit with status 2.
 """
 
@@ -27,13 +33,31 @@ from typing import Any
 HELP = "verification tests (SPAT, sphere P_Size/P_Form, L_Dia, E_Uni) on recorded joint angles"
 
 
-def _common(parser: argparse.ArgumentParser) -> None:
+def _common(parser: argparse.ArgumentParser, procedure: str | None = None) -> None:
     parser.add_argument(
         "--parameters",
         required=True,
         type=Path,
         metavar="P.json",
         help="parameter set JSON used to compute the probe points",
+    )
+    parser.add_argument(
+        "--mpe",
+        type=float,
+        metavar="MM",
+        help="maximum permissible error of the decision figure, mm: adds pass/fail",
+    )
+    if procedure is not None:
+        parser.add_argument(
+            "--procedure",
+            choices=[procedure],
+            help="check the files against this standard's plan (positions, points each)",
+        )
+
+
+def _positions(parser: argparse.ArgumentParser, help_text: str) -> None:
+    parser.add_argument(
+        "--joints", required=True, type=Path, nargs="+", metavar="Q.csv", help=help_text
     )
 
 
@@ -76,22 +100,15 @@ def _lengths(parser: argparse.ArgumentParser) -> None:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     tests = parser.add_subparsers(dest="test", metavar="TEST", required=True)
     spat = tests.add_parser("spat", help="single-point articulation test (ASME B89.4.22)")
-    _common(spat)
-    _joints(spat, "poses that all seat the probe in one cone")
+    _common(spat, "asme-b89.4.22-spat")
+    _positions(spat, "poses that all seat the probe in one cone; one file per cone position")
     sphere = tests.add_parser("sphere", help="sphere test: P_Size, P_Form (ISO 10360-12)")
-    _common(sphere)
-    _joints(sphere, "poses touching the sphere (at least 25)")
+    _common(sphere, "iso10360-12-probing")
+    _positions(sphere, "poses touching the sphere (at least 25); one file per position")
     _sphere_sizes(sphere, required=True)
     location = tests.add_parser("location", help="articulated location L_Dia (ISO 10360-12)")
-    _common(location)
-    location.add_argument(
-        "--joints",
-        required=True,
-        type=Path,
-        nargs="+",
-        metavar="Q.csv",
-        help="one file per articulation (the standard: 5 files of 5 poses)",
-    )
+    _common(location, "iso10360-12-l-dia")
+    _positions(location, "one file per articulation (the standard: 5 files of 5 poses)")
     _sphere_sizes(location, required=False)
     location.epilog = (
         "With --diameter and --ball-diameter every fit holds the radius at "
@@ -103,22 +120,42 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     _lengths(volumetric)
 
 
+def _judged(args: argparse.Namespace) -> dict[str, Any]:
+    from aacmm_daemon.observations_io import read_joints
+    from aacmm_daemon.verification.procedures import judge, plan_named, plan_status
+
+    figures = _figures(args)
+    status = None
+    if getattr(args, "procedure", None):
+        plan = plan_named(args.procedure, args.test)
+        status = plan_status(plan, [len(read_joints(path)) for path in args.joints])
+    return {**figures, **judge(figures, args.mpe, status)}
+
+
 def _figures(args: argparse.Namespace) -> dict[str, Any]:
     from aacmm_daemon import verification
     from aacmm_daemon.kinematics import probe_points
     from aacmm_daemon.observations_io import read_joints, read_parameter_set
+    from aacmm_daemon.verification.procedures import worst
 
     parameters = read_parameter_set(args.parameters)
 
     def points(path: Path) -> Any:
         return probe_points(parameters, read_joints(path))
 
-    if args.test == "spat":
-        return verification.spat(points(args.joints)).to_dict()
-    if args.test == "sphere":
-        return verification.sphere_test(
-            points(args.joints), diameter_mm=args.diameter, ball_diameter_mm=args.ball_diameter
-        ).to_dict()
+    if args.test in ("spat", "sphere"):
+
+        def one(path: Path) -> dict[str, Any]:
+            if args.test == "spat":
+                return verification.spat(points(path)).to_dict()
+            return verification.sphere_test(
+                points(path), diameter_mm=args.diameter, ball_diameter_mm=args.ball_diameter
+            ).to_dict()
+
+        figures = worst([one(path) for path in args.joints])
+        if len(args.joints) == 1:
+            figures.pop("positions")
+        return figures
     if args.test == "location":
         if (args.diameter is None) != (args.ball_diameter is None):
             raise ValueError("give both --diameter and --ball-diameter, or neither")
@@ -136,7 +173,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     try:
-        figures = _figures(args)
+        figures = _judged(args)
     except (OSError, ValueError) as exc:
         message = " ".join(str(exc).split())
         print(f"aacmm-daemon verify {args.test}: error: {message}", file=sys.stderr)

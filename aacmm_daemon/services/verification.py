@@ -14,13 +14,17 @@ Which sessions each test takes:
   session the k-th touch of the first end and the k-th touch of the second end make the k-th
   measured length (E_Uni; ASME volumetric test).
 
+With `procedure` (verification/procedures.py) the sessions are the plan's positions: spat and
+sphere then take one session per position and keep the worst, and the result says which part
+of the plan is missing. With `mpe_mm` the result carries `pass`.
+
 The store keeps a verification under its first session; the result lists every session, and
 listing by session finds a verification under any of them.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -45,6 +49,7 @@ from aacmm_daemon.verification import (
     sphere_test,
     volumetric_test,
 )
+from aacmm_daemon.verification.procedures import judge, plan_named, plan_status, worst
 
 Measured = list[tuple[Session, list[StoredPoint], np.ndarray]]
 """Each session with its points and their positions (N, 3 mm) under the chosen set."""
@@ -113,6 +118,17 @@ TESTS: dict[str, Callable[[Measured, dict[str, Any]], dict[str, Any]]] = {
 }
 
 
+def _counts(kind: str, measured: Measured) -> list[int]:
+    """Per position (session): its points, or for a bar its repeats (touches of each end)."""
+    if kind in ("length", "volumetric"):
+        counts = []
+        for session, _, xyz in measured:
+            split = bar_ends(session, xyz)
+            counts.append(min(len(split.first), len(split.second)))
+        return counts
+    return [len(points) for _, points, _ in measured]
+
+
 class VerificationService:
     """Runs and stores verification tests; blocking (store and numpy), call from a thread."""
 
@@ -125,22 +141,36 @@ class VerificationService:
         kind: str,
         session_ids: Sequence[int],
         parameter_set_id: int | None = None,
+        *,
+        mpe_mm: float | Mapping[str, float] | None = None,
+        procedure: str | None = None,
         **options: Any,
     ) -> VerificationRecord:
         """Run test `kind` on the sessions (VerificationError escapes, a 422)."""
         if kind not in TESTS:
             raise InvalidInputError(f"unknown verification {kind!r}; known: {', '.join(TESTS)}")
         ids = list(dict.fromkeys(session_ids))
-        if kind in SINGLE_SESSION and len(ids) != 1:
-            raise InvalidInputError(f"the {kind} test takes exactly one session, got {len(ids)}")
+        plan = None if procedure is None else plan_named(procedure, kind)
+        if kind in SINGLE_SESSION and len(ids) != 1 and plan is None:
+            raise InvalidInputError(
+                f"the {kind} test takes exactly one session, got {len(ids)} (name a procedure "
+                "to test several positions)"
+            )
         if parameter_set_id is None:
             parameter_set_id, parameters = self._parameters.active()
         else:
             parameters = self._parameters.parameter_set(parameter_set_id)
         measured = [self._measured(kind, session_id, parameters) for session_id in ids]
-        figures = TESTS[kind](measured, options)
+        if kind in SINGLE_SESSION:
+            figures = worst([TESTS[kind]([one], options) for one in measured])
+            if len(measured) == 1:
+                figures.pop("positions")
+        else:
+            figures = TESTS[kind](measured, options)
+        status = None if plan is None else plan_status(plan, _counts(kind, measured))
         result = {
             **figures,
+            **judge(figures, mpe_mm, status),
             "session_ids": ids,
             "parameter_set_id": parameter_set_id,
             "point_ids": {str(s.id): [p.id for p in points] for s, points, _ in measured},

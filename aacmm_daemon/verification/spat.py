@@ -11,6 +11,8 @@ is the test result. Which figure belongs to which convention:
 - `two_sigma_mm` — twice the per-axis sample standard deviation (ddof = 1), the per-axis
   counterpart of 2s_SPAT, also an arm-maker convention.
 - `max_span_mm` — the largest distance between two of the points (the 3-D range).
+- `range_mm` — max − min per axis (2 × half range): the "SPAT range" of spec sheets.
+- `two_delta_max_mm` — 2 δ_max, the spec sheets' "SPAT 2δmax" (twice `max_radial_mm`).
 """
 
 from __future__ import annotations
@@ -51,8 +53,10 @@ class SpatResult:
             "count": self.count,
             "mean_mm": xyz(self.mean_mm),
             "half_range_mm": xyz(self.half_range_mm),
+            "range_mm": xyz(tuple(2.0 * h for h in self.half_range_mm)),
             "two_sigma_mm": xyz(self.two_sigma_mm),
             "max_radial_mm": self.max_radial_mm,
+            "two_delta_max_mm": 2.0 * self.max_radial_mm,
             "two_sigma_radial_mm": self.two_sigma_radial_mm,
             "max_span_mm": self.max_span_mm,
         }

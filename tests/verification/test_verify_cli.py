@@ -179,3 +179,21 @@ def test_location_needs_both_sizes(tmp_path: Path, truth_file: Path, capsys) -> 
         capsys,
     )
     assert code == 2 and "both --diameter and --ball-diameter" in err
+
+
+def test_spat_with_mpe_and_the_asme_plan(tmp_path: Path, capsys) -> None:
+    nominal = write_parameters(tmp_path / "nominal.json", ParameterSet.nominal())
+    files = []
+    for k in range(2):
+        cone = scenarios.spat_layout(paper_truth(), np.random.default_rng(10 + k), count=10)
+        files.append(str(write_joints(tmp_path / f"q{k}.csv", cone.fixed_points[0].q_deg)))
+    argv = ["spat", "--parameters", str(nominal), "--joints", *files, "--mpe", "0.05"]
+    code, figures, _ = run([*argv, "--procedure", "asme-b89.4.22-spat"], capsys)
+    assert code == 0 and figures["pass"] is False and figures["mpe_mm"] == 0.05
+    assert figures["two_delta_max_mm"] == max(p["two_delta_max_mm"] for p in figures["positions"])
+    assert figures["range_mm"]["x"] == pytest.approx(2 * figures["half_range_mm"]["x"])
+    assert figures["procedure"]["missing"] == ["1 more position(s): the plan needs 3, 2 measured"]
+    code, figures, _ = run(["spat", "--parameters", str(nominal), "--joints", files[0]], capsys)
+    assert code == 0 and "pass" not in figures and "positions" not in figures
+    code, _, err = run([*argv[:4], files[0], "--mpe", "-1"], capsys)
+    assert code == 2 and "positive" in err

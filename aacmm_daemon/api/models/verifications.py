@@ -9,7 +9,9 @@ from pydantic import ConfigDict, Field, model_validator
 from aacmm_daemon.api.models.common import ONE_OF_SESSION_FIELDS, Id, RequestBody, Response
 from aacmm_daemon.services.verification import session_ids_of
 from aacmm_daemon.store import VerificationRecord
+from aacmm_daemon.verification.procedures import PLANS
 
+ProcedureName = Literal[tuple(PLANS)]  # type: ignore[valid-type]
 VerificationKind = Literal["spat", "sphere", "location", "length", "volumetric"]
 
 KIND_DESCRIPTION = """\
@@ -39,6 +41,18 @@ class VerificationRequest(RequestBody):
         description="compute the points from their joint angles with this stored parameter "
         "set (default: the active one); verify a session with the set before and the set "
         "after a calibration to see what it changed",
+    )
+    mpe_mm: Annotated[float, Field(gt=0.0, le=1000.0)] | dict[str, float] | None = Field(
+        default=None,
+        description="the arm's maximum permissible error, mm: one number for the test's "
+        "decision figures (spat two_delta_max_mm; sphere p_form_mm and |p_size_mm|; location "
+        "l_dia_mm; length and volumetric max_abs_error_mm), or an object by figure; the "
+        "result then carries pass, mpe_mm and checks",
+    )
+    procedure: ProcedureName | None = Field(
+        default=None,
+        description="a standard's test plan: the sessions are its positions (spat and sphere "
+        "keep the worst); the result's procedure says what is complete and what is missing",
     )
     hold_radius: bool = Field(
         default=False,

@@ -39,7 +39,12 @@ def verify(body: VerificationRequest, context: Context) -> object:
     (default: the active set), so the same session can be verified before and after a
     calibration."""
     record = context.verifications.run(
-        body.kind, body.sessions(), body.parameter_set_id, hold_radius=body.hold_radius
+        body.kind,
+        body.sessions(),
+        body.parameter_set_id,
+        mpe_mm=body.mpe_mm,
+        procedure=body.procedure,
+        hold_radius=body.hold_radius,
     )
     return verification_payload(record)
 
