@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -18,7 +19,7 @@ from aacmm_daemon.kinematics.block_stack import all_poses
 from aacmm_daemon.kinematics.diagnostics import (
     error_figures,
     inverse_normal,
-    leverages,
+    kind_leverages,
     point_variances,
     to_degrees,
     variance_components,
@@ -26,9 +27,11 @@ from aacmm_daemon.kinematics.diagnostics import (
 from aacmm_daemon.kinematics.jacobian import INDEX
 from aacmm_daemon.kinematics.observations import ObservationBlock
 from aacmm_daemon.kinematics.parameters import ParameterSet
-from aacmm_daemon.kinematics.robust import RobustFit, thresholds
+from aacmm_daemon.kinematics.robust import RobustFit
 from aacmm_daemon.kinematics.workspace import Workspace
 
+MEASURED_SAMPLE = 250
+"""The prediction at the measured poses is averaged over at most about this many of them."""
 _KIND_OF_BLOCK = {"reference": "reference_points", "seat": "fixed_point", "sphere": "sphere"}
 
 
@@ -41,38 +44,49 @@ class Assessment:
     covariance: dict[str, Any] | None
     predicted_error_mm: dict[str, Any] | None
     variance_components: list[dict[str, Any]]
-    points: list[dict[str, Any]]
     warnings: list[dict[str, Any]]
     robust: dict[str, Any]
+    fit: RobustFit
+    errors: Sequence[np.ndarray]
+
+    @cached_property
+    def points(self) -> list[dict[str, Any]]:
+        """Every point's entry of the report, built when the report is (2,000 dicts cost)."""
+        return _point_entries(self.fit, self.errors)
 
 
 def _point_entries(
-    blocks: Sequence[ObservationBlock], fit: RobustFit, errors: Sequence[np.ndarray]
+    fit: RobustFit, errors: Sequence[np.ndarray], only: np.ndarray | None = None
 ) -> list[dict[str, Any]]:
+    """Report entries of the points (not distances), or of those the mask `only` selects."""
     groups = fit.groups
-    outlier = fit.outliers
-    reject, _ = thresholds(groups)
-    entries = []
-    index = 0
-    for g in range(groups.count):
-        if not groups.rejectable[g]:
-            continue
-        block, local = int(groups.block[g]), int(groups.local[g])
-        entries.append(
-            {
-                "index": index,
-                "session_id": None,
-                "point_id": None,
-                "kind": _KIND_OF_BLOCK[groups.kind[g]],
-                "residual_mm": [float(v) for v in errors[block][local]],
-                "weight": float(fit.weights[g]),
-                "outlier": bool(outlier[g]),
-                "standardised": float(fit.standardised[g]),
-                "threshold": float(reject[g]),
-            }
-        )
-        index += 1
-    return entries
+    mine = np.flatnonzero(groups.rejectable)
+    numbers = np.arange(len(mine))
+    if only is not None:
+        numbers, mine = numbers[only[mine]], mine[only[mine]]
+    outlier = fit.outliers[mine].tolist()
+    weights = fit.weights[mine].tolist()
+    t = fit.standardised[mine].tolist()
+    reject = groups.reject[mine].tolist()
+    kinds = [_KIND_OF_BLOCK[groups.kind[g]] for g in mine]
+    residuals = np.zeros((len(mine), 3))
+    for b, block_errors in enumerate(errors):
+        where = groups.block[mine] == b
+        residuals[where] = block_errors[groups.local[mine][where]]
+    return [
+        {
+            "index": int(number),
+            "session_id": None,
+            "point_id": None,
+            "kind": kinds[k],
+            "residual_mm": residual,
+            "weight": weights[k],
+            "outlier": outlier[k],
+            "standardised": t[k],
+            "threshold": reject[k],
+        }
+        for k, (number, residual) in enumerate(zip(numbers, residuals.tolist(), strict=True))
+    ]
 
 
 def _robust_summary(fit: RobustFit) -> dict[str, Any]:
@@ -105,7 +119,7 @@ def assess(
     solution = fit.solution
     unknowns = [*kept, *artefact_names]
     dof = fit.rows_used - len(unknowns)
-    points = _point_entries(blocks, fit, errors)
+    flagged = _point_entries(fit, errors, only=fit.outliers)
     poses = int(sum(b.poses for b in blocks))
     warnings: list[dict[str, Any]] = []
     nuisance = len(artefact_names)
@@ -113,15 +127,24 @@ def assess(
     found = report_warnings.few_poses(poses, rows, nuisance, len(kept))
     if found:
         warnings.append(found)
-    found = report_warnings.outliers(points, fit.mode, fit.robust)
+    found = report_warnings.outliers(flagged, fit.mode, fit.robust)
     if found:
         warnings.append(found)
     if dof <= 0:
         return Assessment(
-            dict.fromkeys(unknowns), None, None, None, [], points, warnings, _robust_summary(fit)
+            dict.fromkeys(unknowns),
+            None,
+            None,
+            None,
+            [],
+            warnings,
+            _robust_summary(fit),
+            fit,
+            errors,
         )
     variance = solution.cost / dof
-    covariance = variance * inverse_normal(solution)
+    inverse = inverse_normal(solution)
+    covariance = variance * inverse
     factors = to_degrees(unknowns)
     spread = np.sqrt(np.maximum(np.diag(covariance), 0.0)) * factors
     arm = covariance[: len(kept), : len(kept)]
@@ -129,8 +152,9 @@ def assess(
     sample = workspace.sample(parameters)
     predicted = error_figures(point_variances(parameters, columns, arm, sample))
     measured_q = all_poses(blocks)
-    measured = error_figures(point_variances(parameters, columns, arm, measured_q))
-    leverage = leverages(solution, columns)
+    stride = max(1, len(measured_q) // MEASURED_SAMPLE)
+    measured = error_figures(point_variances(parameters, columns, arm, measured_q[::stride]))
+    leverage = kind_leverages(solution, columns, fit.groups, inverse)
     residuals = np.concatenate([p[0] for p in solution.pieces])
     components = variance_components(
         residuals, fit.weights[fit.groups.rows], leverage, fit.groups, unit_mm, stated
@@ -170,7 +194,8 @@ def assess(
             "method": "sqrt(trace(J C J^T)) of the probe point, C the full covariance above",
         },
         variance_components=[c.to_dict() for c in components],
-        points=points,
         warnings=warnings,
         robust=_robust_summary(fit),
+        fit=fit,
+        errors=errors,
     )

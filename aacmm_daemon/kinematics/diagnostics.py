@@ -6,8 +6,8 @@ there) instead of a second tall factorisation or forward pass over the observati
 - Covariance of the unknowns: sigma^2 (J^T W J)^-1, sigma^2 the weighted residual sum of squares
   over (rows used - unknowns); the arm part is the marginal covariance (artefact positions
   estimated with it). Reported in mm and degrees.
-- Leverage of each row: h = diag(J (J^T J)^-1 J^T), from one triangular solve with the Cholesky
-  factor of the scaled normal matrix. A kind's redundancy is its rows minus its leverages.
+- Leverage: a kind's rows' leverages sum to trace((J^T J)^-1 J_k^T J_k), from the blocks' own
+  normal matrices. A kind's redundancy is its rows minus that sum.
 - Variance components: per kind, chi^2 = sum (r / u_stated)^2 over its rows, against a chi-square
   of the kind's redundancy; the estimated uncertainty is u_stated sqrt(chi^2 / redundancy).
 - Predicted error: the propagated standard uncertainty of the probe point,
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve, solve_triangular
+from scipy.linalg import cho_factor, cho_solve
 from scipy.stats import chi2
 
 from aacmm_daemon.kinematics.jacobian import INDEX, internal_vector, point_jacobian
@@ -49,18 +49,39 @@ def inverse_normal(solution: Solution) -> np.ndarray:
     return inverse / np.outer(solution.scales, solution.scales)
 
 
-def leverages(solution: Solution, columns: Sequence[int]) -> np.ndarray:
-    """(m,) leverage of every row of the stacked weighted Jacobian at the solution."""
-    lower = np.linalg.cholesky(solution.normal)
-    size, out, at = solution.normal.shape[0], [], len(columns)
-    for _, arm, own in solution.pieces:
-        jac = np.zeros((arm.shape[0], size))
-        jac[:, : len(columns)] = arm[:, columns]
-        jac[:, at : at + own.shape[1]] = own
-        at += own.shape[1]
-        scaled = (jac / solution.scales).T
-        out.append(np.sum(solve_triangular(lower, scaled, lower=True) ** 2, axis=0))
-    return np.concatenate(out)
+def kind_leverages(
+    solution: Solution, columns: Sequence[int], groups: Groups, inverse: np.ndarray
+) -> dict[str, float]:
+    """Per kind, the sum of its rows' leverages: trace((J^T J)^-1 J_k^T J_k).
+
+    From each block's own normal matrix (kept by the solver), so no pass over the rows; a
+    block with rows of a second kind (a seat block's distances) has that kind's few rows
+    multiplied out and subtracted."""
+    names = list(dict.fromkeys(groups.kind))
+    codes = np.array([names.index(k) for k in groups.kind])[groups.rows]
+    sums: dict[str, float] = {}
+    start, nuisance_at = 0, len(columns)
+    for (_, arm, own), block_normal in zip(solution.pieces, solution.block_normals, strict=True):
+        rows = arm.shape[0]
+        kinds = codes[start : start + rows]
+        selected = np.r_[np.asarray(columns, dtype=int), arm.shape[1] + np.arange(own.shape[1])]
+        unknown = np.r_[np.arange(len(columns)), nuisance_at + np.arange(own.shape[1])]
+        gram = block_normal[np.ix_(selected, selected)]
+        block_inverse = inverse[np.ix_(unknown, unknown)]
+        counts = np.bincount(kinds, minlength=len(names))
+        main = int(np.argmax(counts))
+        for code in np.flatnonzero(counts):
+            if code == main:
+                continue
+            mine = kinds == code
+            jac = np.hstack([arm[mine][:, columns], own[mine]])
+            part = jac.T @ jac
+            gram = gram - part
+            sums[names[code]] = sums.get(names[code], 0.0) + float(np.sum(block_inverse * part))
+        sums[names[main]] = sums.get(names[main], 0.0) + float(np.sum(block_inverse * gram))
+        start += rows
+        nuisance_at += own.shape[1]
+    return sums
 
 
 def point_variances(
@@ -70,8 +91,9 @@ def point_variances(
     if len(q_deg) == 0 or not len(columns):
         return np.zeros(len(q_deg))
     _, jac = point_jacobian(internal_vector(parameters), np.radians(q_deg))
-    mine = jac[list(columns)]  # (k, 3, N)
-    return np.einsum("acn,ab,bcn->n", mine, covariance, mine)
+    mine = jac[list(columns)].reshape(len(columns), -1)  # (k, 3N)
+    per_row = np.sum((covariance @ mine) * mine, axis=0)
+    return per_row.reshape(3, -1).sum(axis=0)
 
 
 def error_figures(variances: np.ndarray) -> dict[str, float]:
@@ -108,7 +130,7 @@ class VarianceComponent:
 def variance_components(
     residuals: np.ndarray,
     row_weights: np.ndarray,
-    leverage: np.ndarray,
+    leverage: Mapping[str, float],
     groups: Groups,
     unit_mm: float,
     stated: Mapping[str, float],
@@ -125,7 +147,7 @@ def variance_components(
     for kind in kinds:
         mine = (row_kind == kind) & (row_weights > 0.0)
         rows = int(np.count_nonzero(mine))
-        redundancy = float(rows - leverage[mine].sum())
+        redundancy = float(rows - leverage.get(kind, 0.0))
         value = float(np.sum((residuals[mine] / unit_mm) ** 2))
         stated_mm = float(stated.get(kind, unit_mm))
         if redundancy < MIN_REDUNDANCY:

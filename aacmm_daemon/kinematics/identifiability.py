@@ -58,6 +58,7 @@ per degree). Components below COEFFICIENT_TOLERANCE (scaled) are rounding and ar
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
@@ -336,15 +337,38 @@ def weakest_sensitivity(
     return float(sigma[-1]) / np.sqrt(jacobian.shape[0]), dict(zip(names, vt[-1], strict=True))
 
 
+def gram_sensitivity(
+    gram: np.ndarray, names: Sequence[str], rows: int
+) -> tuple[float, dict[str, float]]:
+    """`weakest_sensitivity` from J^T J over `rows` rows (its smallest eigenpair).
+
+    Squaring the Jacobian costs digits only far below SENSITIVITY_TOLERANCE: at the tolerance
+    the eigenvalue is 1e-8 of the largest, known to about 1e-7 of itself."""
+    diagonal = np.diag(gram)
+    scales = np.where(diagonal > 0.0, np.sqrt(diagonal / max(rows, 1)), 1.0)
+    values, vectors = np.linalg.eigh(gram / np.outer(scales, scales))
+    smallest = math.sqrt(max(float(values[0]), 0.0)) / math.sqrt(max(rows, 1))
+    return smallest, dict(zip(names, vectors[:, 0], strict=True))
+
+
 def check_conditioning(
-    jacobian: np.ndarray, names: Sequence[str], *, generic: bool, note: str = ""
+    jacobian: np.ndarray,
+    names: Sequence[str],
+    *,
+    generic: bool,
+    note: str = "",
+    gram_rows: int | None = None,
 ) -> float:
     """Raise CalibrationError when the parameters kept free cannot be told apart.
 
     `generic` says the Jacobian is that of the generic poses: then no choice of poses helps
-    and the message says so (typically two joint axes that are almost parallel).
+    and the message says so (typically two joint axes that are almost parallel). With
+    `gram_rows`, `jacobian` is the Gram matrix J^T J of that many rows instead.
     """
-    sensitivity, direction = weakest_sensitivity(jacobian, names)
+    if gram_rows is None:
+        sensitivity, direction = weakest_sensitivity(jacobian, names)
+    else:
+        sensitivity, direction = gram_sensitivity(jacobian, names, gram_rows)
     if sensitivity >= SENSITIVITY_TOLERANCE:
         return sensitivity
     largest = max(abs(v) for v in direction.values())

@@ -35,7 +35,6 @@ from aacmm_daemon.kinematics.block_stack import (
     fit_nuisance,
     nuisance_names,
     residual_report,
-    stack,
     states,
 )
 from aacmm_daemon.kinematics.errors import CalibrationError
@@ -44,7 +43,6 @@ from aacmm_daemon.kinematics.identifiability import (
     Dependency,
     check_conditioning,
     gram_singular_values,
-    without_rounding,
 )
 from aacmm_daemon.kinematics.jacobian import INDEX
 from aacmm_daemon.kinematics.observation_set import DEFAULT_UNCERTAINTY_MM, ObservationSet
@@ -57,7 +55,12 @@ from aacmm_daemon.kinematics.parameters import (
 )
 from aacmm_daemon.kinematics.report import report_dict
 from aacmm_daemon.kinematics.robust import RobustMode, check_mode, robust_fit
-from aacmm_daemon.kinematics.solver import MAX_ITERATIONS, Solution, solve
+from aacmm_daemon.kinematics.solver import (
+    MAX_ITERATIONS,
+    Solution,
+    accumulate,
+    solve,
+)
 from aacmm_daemon.kinematics.structure import Structure, analyse_structure, require_scale
 from aacmm_daemon.kinematics.workspace import DEFAULT_WORKSPACE, Workspace
 
@@ -274,16 +277,20 @@ def not_converged(solution: Solution) -> CalibrationError:
     )
 
 
-def _singular_values(solution: Solution, names: Sequence[str], nuisance: int) -> tuple[float, ...]:
-    """Of the free columns at the solution, artefact positions projected out (from J^T J)."""
-    full = solution.full_normal
+def _gram(full: np.ndarray, names: Sequence[str], nuisance: int) -> np.ndarray:
+    """J^T J of the artefact coordinates then `names`, from the full normal matrix, with the
+    columns of no effect zero (as `without_rounding` makes them)."""
     arm = len(full) - nuisance
     diagonal = np.diag(full)[:arm]
     effect = diagonal > (RANK_TOLERANCE**2) * float(diagonal.max())
     columns = [*range(arm, len(full)), *(INDEX[n] for n in names)]
-    gram = full[np.ix_(columns, columns)]
     keep = np.r_[np.ones(nuisance, dtype=bool), effect[[INDEX[n] for n in names]]]
-    gram = np.where(np.outer(keep, keep), gram, 0.0)
+    return np.where(np.outer(keep, keep), full[np.ix_(columns, columns)], 0.0)
+
+
+def _singular_values(solution: Solution, names: Sequence[str], nuisance: int) -> tuple[float, ...]:
+    """Of the free columns at the solution, artefact positions projected out (from J^T J)."""
+    gram = _gram(solution.full_normal, names, nuisance)
     return tuple(float(v) for v in gram_singular_values(gram, nuisance, solution.equations))
 
 
@@ -337,12 +344,12 @@ def identify(
     artefact_names = nuisance_names(blocks)
     start_nuisance = fit_nuisance(blocks, nominal)
     start = [b.linearise(nominal, n) for b, n in zip(blocks, start_nuisance, strict=True)]
-    arm, own = stack(start)
     sensitivity = check_conditioning(
-        np.hstack([own, without_rounding(arm)[:, [INDEX[n] for n in kept]]]),
+        _gram(accumulate(start)[1], kept, len(artefact_names)),
         [*artefact_names, *kept],
         generic=False,
         note=_still_joints(all_poses(blocks)),
+        gram_rows=sum(b.equations for b in blocks),
     )
     solution = solve(
         blocks,

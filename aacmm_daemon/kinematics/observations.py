@@ -200,6 +200,7 @@ class ReferencePoints:
         self._sqrt_weights = _sqrt_weights(weights, q.shape[0], label, normalise)
         self.poses = q.shape[0]
         self.equations = 3 * q.shape[0]
+        self._recent: list[tuple[ParameterSet, np.ndarray]] = []
 
     def _weigh(self, values: np.ndarray) -> np.ndarray:
         if self._sqrt_weights is None:
@@ -207,8 +208,17 @@ class ReferencePoints:
         return values * (self._sqrt_weights if values.ndim == 1 else self._sqrt_weights[:, None])
 
     def errors(self, parameters: ParameterSet) -> np.ndarray:
-        """(N, 3) model point minus reference point, mm: what the arm would read too much."""
-        return ForwardModel(parameters).points_rad(self.q_rad) - self.reference_mm
+        """(N, 3) model point minus reference point, mm: what the arm would read too much.
+
+        The last two results are kept (a report asks for the same two sets several times); a
+        ParameterSet is immutable, so the same object always gives the same errors."""
+        for known, found in self._recent:
+            if known is parameters:
+                return found
+        found = ForwardModel(parameters).points_rad(self.q_rad) - self.reference_mm
+        found.setflags(write=False)
+        self._recent = [(parameters, found), *self._recent[:1]]
+        return found
 
     def nuisance_start(self, parameters: ParameterSet) -> np.ndarray:
         return np.zeros(0)

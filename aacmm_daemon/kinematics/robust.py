@@ -63,14 +63,15 @@ class Groups:
     """Per point: its block, and its index among that block's points."""
     size: np.ndarray
     """Per point: its rows."""
+    rejectable: np.ndarray
+    """Per point: whether it may be down-weighted (every kind but a distance)."""
+    reject: np.ndarray
+    corner: np.ndarray
+    """Per point: the rejection threshold k and the Huber corner c, in units of t."""
 
     @property
     def count(self) -> int:
         return len(self.kind)
-
-    @property
-    def rejectable(self) -> np.ndarray:
-        return np.array([k != "length" for k in self.kind], dtype=bool)
 
 
 def _block_points(block: ResidualBlock) -> tuple[np.ndarray, list[str], np.ndarray]:
@@ -100,12 +101,18 @@ def observation_groups(blocks: list[ResidualBlock]) -> Groups:
         local.append(block_local)
         start += len(block_kinds)
     row_index = np.concatenate(rows)
+    size = np.bincount(row_index, minlength=len(kinds))
+    rejectable = np.array([k != "length" for k in kinds], dtype=bool)
+    reject, corner = _thresholds(size, int(np.count_nonzero(rejectable)))
     return Groups(
         rows=row_index,
         kind=tuple(kinds),
         block=np.concatenate(owner),
         local=np.concatenate(local),
-        size=np.bincount(row_index, minlength=len(kinds)),
+        size=size,
+        rejectable=rejectable,
+        reject=reject,
+        corner=corner,
     )
 
 
@@ -136,17 +143,16 @@ def standardised(
     return np.sqrt(squares) / per_point, scales
 
 
-def thresholds(groups: Groups) -> tuple[np.ndarray, np.ndarray]:
+def _thresholds(size: np.ndarray, points: int) -> tuple[np.ndarray, np.ndarray]:
     """Per point: the rejection threshold k and the Huber corner c (in units of t)."""
-    points = max(int(np.count_nonzero(groups.rejectable)), 1)
-    size = np.maximum(groups.size, 1)
-    reject = np.sqrt(chi2.ppf(1.0 - REJECT_ALPHA / points, size))
-    corner = np.sqrt(chi2.ppf(HUBER_QUANTILE, size))
-    return reject, corner
+    sizes, inverse = np.unique(np.maximum(size, 1), return_inverse=True)
+    reject = np.sqrt(chi2.ppf(1.0 - REJECT_ALPHA / max(points, 1), sizes))
+    corner = np.sqrt(chi2.ppf(HUBER_QUANTILE, sizes))
+    return reject[inverse], corner[inverse]
 
 
 def huber_weights(t: np.ndarray, groups: Groups) -> np.ndarray:
-    reject, corner = thresholds(groups)
+    reject, corner = groups.reject, groups.corner
     weights = np.where(t > corner, corner / np.maximum(t, 1e-300), 1.0)
     weights[t > reject] = 0.0
     weights[~groups.rejectable] = 1.0
@@ -202,8 +208,7 @@ class RobustFit:
 
     @property
     def outliers(self) -> np.ndarray:
-        reject, _ = thresholds(self.groups)
-        return (self.standardised > reject) & self.groups.rejectable
+        return (self.standardised > self.groups.reject) & self.groups.rejectable
 
     @property
     def rows_used(self) -> int:
@@ -233,8 +238,8 @@ def robust_fit(
     t, scales = standardised(
         np.concatenate([p[0] for p in solution.pieces]), groups, unknowns, weights
     )
-    reject, _ = thresholds(groups)
-    robust = mode == "huber" or (mode == "auto" and bool(np.any((t > reject) & groups.rejectable)))
+    beyond = (t > groups.reject) & groups.rejectable
+    robust = mode == "huber" or (mode == "auto" and bool(np.any(beyond)))
     rounds = 0
     while robust and rounds < MAX_REWEIGHTS and solution.converged:
         new = huber_weights(t, groups)

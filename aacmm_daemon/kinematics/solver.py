@@ -58,6 +58,28 @@ class Solution:
     full_normal: np.ndarray
     """J^T J over all geometric columns and the nuisance (unscaled, internal units)."""
     equations: int
+    block_normals: tuple[np.ndarray, ...]
+    """Each block's J^T J over the 27 geometric columns and its own nuisance columns."""
+
+
+def accumulate(
+    pieces: Sequence[Linearisation],
+) -> tuple[float, np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+    """Cost, J^T J and J^T r over the 27 geometric columns and every block's nuisance, and each
+    block's own J^T J (one BLAS product per block, no copy of the tall Jacobian)."""
+    size = PARAMETER_COUNT + sum(p[2].shape[1] for p in pieces)
+    normal, gradient, cost = np.zeros((size, size)), np.zeros(size), 0.0
+    column = PARAMETER_COUNT
+    blocks = []
+    for r, arm, own in pieces:
+        columns = np.r_[0:PARAMETER_COUNT, column : column + own.shape[1]]
+        jac = np.hstack([arm, own]) if own.shape[1] else arm
+        blocks.append(jac.T @ jac)
+        normal[np.ix_(columns, columns)] += blocks[-1]
+        gradient[columns] += jac.T @ r
+        cost += float(r @ r)
+        column += own.shape[1]
+    return cost, normal, gradient, tuple(blocks)
 
 
 class _Linearised(NamedTuple):
@@ -66,6 +88,7 @@ class _Linearised(NamedTuple):
     gradient: np.ndarray
     full_normal: np.ndarray
     pieces: tuple[Linearisation, ...]
+    block_normals: tuple[np.ndarray, ...]
 
 
 class _Problem:
@@ -123,22 +146,14 @@ class _Problem:
         pieces = given or [
             b.linearise(parameters, n) for b, n in zip(self.blocks, nuisance, strict=True)
         ]
-        size = PARAMETER_COUNT + sum(n.size for n in nuisance)
-        normal, gradient, cost = np.zeros((size, size)), np.zeros(size), 0.0
-        column = PARAMETER_COUNT
-        for r, arm, own in pieces:
-            columns = np.r_[0:PARAMETER_COUNT, column : column + own.shape[1]]
-            jac = np.hstack([arm, own]) if own.shape[1] else arm
-            normal[np.ix_(columns, columns)] += jac.T @ jac
-            gradient[columns] += jac.T @ r
-            cost += float(r @ r)
-            column += own.shape[1]
+        cost, normal, gradient, blocks = accumulate(pieces)
         return _Linearised(
             cost,
             normal[np.ix_(self.columns, self.columns)],
             gradient[self.columns],
             normal,
             tuple(pieces),
+            blocks,
         )
 
 
@@ -214,4 +229,5 @@ def solve(
         pieces=current.pieces,
         full_normal=current.full_normal,
         equations=rows,
+        block_normals=current.block_normals,
     )

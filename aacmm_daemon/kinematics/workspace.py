@@ -20,7 +20,7 @@ from aacmm_daemon.kinematics.forward import probe_points
 from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
 
 JOINT_RANGES_DEG: tuple[tuple[float, float], ...] = ((-180.0, 180.0),) * JOINTS
-WORKSPACE_POSES = 1000
+WORKSPACE_POSES = 500
 WORKSPACE_SEED = 20261217
 
 
