@@ -9,14 +9,14 @@ trigger is never silently counted as an end.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sized
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from aacmm_daemon.services.errors import InvalidInputError
-from aacmm_daemon.store import Probe, Session, StoredPoint
+from aacmm_daemon.store import Probe, Session
 
 REFERENCE_KINDS = ("free", "reference")
 SEAT_KINDS = ("cone", "spat")
@@ -56,7 +56,7 @@ def artefact_of(session: Session) -> dict[str, Any]:
     return session.artefact
 
 
-def require_points(session: Session, points: list[StoredPoint], minimum: int) -> None:
+def require_points(session: Session, points: Sized, minimum: int) -> None:
     if len(points) < minimum:
         name = artefact_of(session).get("id")
         raise InvalidInputError(

@@ -32,9 +32,8 @@ from aacmm_daemon.services.artefacts import (
     require_points,
 )
 from aacmm_daemon.services.errors import InvalidInputError, NotFoundError
-from aacmm_daemon.services.exports import joint_angles, reference_observations
 from aacmm_daemon.services.traceability import artefact_entry
-from aacmm_daemon.store import Session, Store, StoredPoint
+from aacmm_daemon.store import CalibrationPoints, Session, Store, StoredPoint
 from aacmm_daemon.verification import VerificationError, fit_sphere
 
 MIN_SEAT_POINTS = 2
@@ -180,7 +179,7 @@ def load_session(store: Store, session_id: int) -> tuple[Session, list[StoredPoi
 
 
 def add_session(
-    data: ObservationData, session: Session, points: list[StoredPoint], parameters: ParameterSet
+    data: ObservationData, session: Session, points: CalibrationPoints, parameters: ParameterSet
 ) -> None:
     """Add one session's observations; `parameters` only tells a bar's two ends apart."""
     kind = session.kind
@@ -188,7 +187,7 @@ def add_session(
     stated = None if session.artefact is None else session.artefact.get("uncertainty_mm")
     label = f"{name}@s{session.id}"
     if kind in REFERENCE_KINDS:
-        q, reference = reference_observations(points)
+        q, reference = points.q_deg[points.referenced], points.reference_mm[points.referenced]
         if len(q) == 0:
             raise InvalidInputError(
                 f"session {session.id} has no points with a reference_mm: capture points with "
@@ -197,27 +196,27 @@ def add_session(
         data.reference_q_deg.append(q)
         data.reference_mm.append(reference)
         data.reference_uncertainty_mm.append(stated)
-        referenced = [p for p in points if p.reference_mm is not None]
+        referenced = tuple(i for i, r in zip(points.ids, points.referenced, strict=True) if r)
         data.contributions.append(
-            Contribution(session.id, kind, "reference_points", name, _ids(referenced))
+            Contribution(session.id, kind, "reference_points", name, referenced)
         )
     elif kind in SEAT_KINDS:
         require_points(session, points, MIN_SEAT_POINTS)
-        data.fixed_points.append((label, joint_angles(points)))
+        data.fixed_points.append((label, points.q_deg))
         if stated is not None:
             data.uncertainty_mm[label] = stated
-        contribution = Contribution(session.id, kind, "fixed_point", label, _ids(points))
+        contribution = Contribution(session.id, kind, "fixed_point", label, points.ids)
         data.contributions.append(contribution)
     elif kind in BAR_KINDS:
         artefact = artefact_of(session)
-        q = joint_angles(points)
+        q = points.q_deg
         ends = bar_ends(session, probe_points(parameters, q))
         labels = tuple(f"{end}@s{session.id}" for end in ends.ids)
         for end_label, group in zip(labels, (ends.first, ends.second), strict=True):
             data.fixed_points.append((end_label, q[group]))
             data.contributions.append(
                 Contribution(
-                    session.id, kind, "fixed_point", end_label, tuple(points[i].id for i in group)
+                    session.id, kind, "fixed_point", end_label, tuple(points.ids[i] for i in group)
                 )
             )
         data.distances.append((labels[0], labels[1], float(artefact["length_mm"])))
@@ -227,10 +226,10 @@ def add_session(
     elif kind in SPHERE_KINDS:
         artefact = artefact_of(session)
         require_points(session, points, MIN_SPHERE_POINTS)
-        data.spheres.append((label, float(artefact["center_radius_mm"]), joint_angles(points)))
+        data.spheres.append((label, float(artefact["center_radius_mm"]), points.q_deg))
         if stated is not None:
             data.uncertainty_mm[label] = stated
-        data.contributions.append(Contribution(session.id, kind, "sphere", label, _ids(points)))
+        data.contributions.append(Contribution(session.id, kind, "sphere", label, points.ids))
     else:
         raise InvalidInputError(
             f"session {session.id} is of kind {kind!r}, which a calibration cannot use"
@@ -240,7 +239,10 @@ def add_session(
 def collect(store: Store, session_ids: Sequence[int], parameters: ParameterSet) -> ObservationData:
     data = ObservationData()
     for session_id in session_ids:
-        session, points = load_session(store, session_id)
+        session = store.session(session_id)
+        points = store.calibration_points(session_id)
+        if session is None or points is None:
+            raise NotFoundError(f"session {session_id} does not exist")
         add_session(data, session, points, parameters)
         data.artefacts.append(artefact_entry(session.id, session.kind, session.artefact))
     return data

@@ -10,6 +10,7 @@ from aacmm_daemon.store.errors import (
 from aacmm_daemon.store.records import (
     POINT_SOURCES,
     Activation,
+    CalibrationPoints,
     CalibrationRecord,
     ParameterRecord,
     PointRecord,
@@ -23,6 +24,7 @@ from aacmm_daemon.store.store import Store
 __all__ = [
     "POINT_SOURCES",
     "Activation",
+    "CalibrationPoints",
     "CalibrationRecord",
     "ConflictError",
     "InvalidRecordError",

@@ -7,6 +7,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from aacmm_daemon.store import values
 from aacmm_daemon.store.errors import InvalidRecordError
 
@@ -187,3 +189,17 @@ class Probe(_Record):
     created: float
     updated: float
     active: bool
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationPoints:
+    """A session's points as a calibration reads them: ids, joint angles, references (NaN rows
+    where a point has none)."""
+
+    ids: tuple[int, ...]
+    q_deg: np.ndarray
+    reference_mm: np.ndarray
+    referenced: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.ids)

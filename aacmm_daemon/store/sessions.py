@@ -8,12 +8,16 @@ returns the point already stored, even when the session has been closed since.
 from __future__ import annotations
 
 import dataclasses
+import json
+import math
 import sqlite3
 from collections.abc import Callable, Sequence
 
+import numpy as np
+
 from aacmm_daemon.store.boots import note_delivered
 from aacmm_daemon.store.errors import ConflictError, MissingRecordError
-from aacmm_daemon.store.records import PointRecord, Session, StoredPoint
+from aacmm_daemon.store.records import CalibrationPoints, PointRecord, Session, StoredPoint
 from aacmm_daemon.store.values import dump_json, load_json
 
 Clock = Callable[[], float]
@@ -188,6 +192,28 @@ def list_points(conn: sqlite3.Connection, session_id: int) -> list[StoredPoint] 
         f"SELECT {_POINT_COLUMNS} FROM points WHERE session_id = ? ORDER BY id", (session_id,)
     )
     return [_point(row) for row in rows]
+
+
+def calibration_points(conn: sqlite3.Connection, session_id: int) -> CalibrationPoints | None:
+    """Only what a calibration reads of a session's points, parsed in one JSON document each."""
+    if conn.execute("SELECT 1 FROM sessions WHERE id = ?", (session_id,)).fetchone() is None:
+        return None
+    rows = conn.execute(
+        "SELECT id, q_deg, coalesce(reference_mm, 'null') FROM points WHERE session_id = ? "
+        "ORDER BY id",
+        (session_id,),
+    ).fetchall()
+    ids = tuple(int(row[0]) for row in rows)
+    q = json.loads("[" + ",".join(row[1] for row in rows) + "]")
+    references = json.loads("[" + ",".join(row[2] for row in rows) + "]")
+    referenced = [r is not None for r in references]
+    xyz = [r if r is not None else [math.nan] * 3 for r in references]
+    return CalibrationPoints(
+        ids=ids,
+        q_deg=np.array(q, dtype=float).reshape(-1, 6),
+        reference_mm=np.array(xyz, dtype=float).reshape(-1, 3),
+        referenced=np.array(referenced, dtype=bool),
+    )
 
 
 def get_point(conn: sqlite3.Connection, session_id: int, point_id: int) -> StoredPoint | None:

@@ -23,6 +23,7 @@ from aacmm_daemon.store.errors import InvalidRecordError
 from aacmm_daemon.store.migrations import MIGRATIONS
 from aacmm_daemon.store.records import (
     Activation,
+    CalibrationPoints,
     CalibrationRecord,
     ParameterRecord,
     PointRecord,
@@ -161,6 +162,11 @@ class Store:
     def points(self, session_id: int) -> list[StoredPoint] | None:
         """The session's points in capture order, or None if there is no such session."""
         return self._db.read(sessions.list_points, values.integer("session_id", session_id))
+
+    def calibration_points(self, session_id: int) -> CalibrationPoints | None:
+        """The session's point ids, joint angles and references as arrays (one light query),
+        or None if there is no such session."""
+        return self._db.read(sessions.calibration_points, values.integer("session_id", session_id))
 
     def delivered_events(self) -> dict[int, int]:
         """The highest stored probe-event id per arm boot, so a restarted daemon can ask the arm

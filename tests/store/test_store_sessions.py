@@ -239,3 +239,25 @@ def test_delivered_events_give_the_highest_stored_trigger_per_boot(
     store.add_point(second.id, make_record(source="trigger", event_id=2, boot_id=8))
     store.add_point(second.id, make_record(source="manual"))
     assert store.delivered_events() == {7: 9, 8: 2}
+
+
+def test_calibration_points_are_the_stored_angles_and_references_as_arrays(
+    store: Store, make_record: MakeRecord
+) -> None:
+    session = store.create_session("references", kind="reference")
+    stored = store.add_points_many(
+        session.id,
+        [
+            make_record(seq=1, q_deg=[1.0, 2.0, 3.0, 4.0, 5.0, 6.0], reference_mm=[1.5, 2.5, 3.5]),
+            make_record(seq=2, q_deg=[-1.0, 0.0, 0.125, 90.0, -90.0, 180.0]),
+        ],
+    )
+    points = store.calibration_points(session.id)
+    assert points is not None and points.ids == tuple(p.id for p in stored) and len(points) == 2
+    assert points.q_deg.tolist() == [list(p.q_deg) for p in stored]
+    assert points.referenced.tolist() == [True, False]
+    assert points.reference_mm[0].tolist() == [1.5, 2.5, 3.5]
+    assert np.isnan(points.reference_mm[1]).all()
+    empty = store.create_session("none")
+    assert store.calibration_points(empty.id).q_deg.shape == (0, 6)
+    assert store.calibration_points(10**6) is None
