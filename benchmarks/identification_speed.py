@@ -1,9 +1,16 @@
-"""identify() against scipy least_squares with a 2-point numerical Jacobian, same data, same run.
+"""identify() against two scipy least_squares baselines and the calibration service, one run.
 
-The baseline is what users of general robotics toolkits do: hand all 25 parameters (mm and
-degrees) to scipy.optimize.least_squares with jac="2-point" and the residual of a batched
-forward model (ours, so the comparison is of the method, not of the forward kinematics).
-Figures: best-of-k wall time (the two interleaved), the ratio, the validation error each
+Baselines, same data, same run:
+- `2-point`: what users of general robotics toolkits do: all 25 parameters (mm and degrees) to
+  scipy.optimize.least_squares with jac="2-point" and the residual of a batched forward model
+  (ours, so the comparison is of the method, not of the forward kinematics);
+- `LM`: scipy's MINPACK Levenberg-Marquardt (method="lm") on the same 23 identifiable
+  parameters, given our analytic Jacobian and forward model: the solver alone, no report.
+identify() includes everything its report needs (robust check, full covariance, predicted
+workspace error, variance components, warnings). `service` is the 2,000-point calibration as
+POST /v1/calibrations runs it in its worker thread (CalibrationService.run on a real SQLite
+store: load the points, identify, store the set and the report), reported against identify()
+alone. Figures: best-of-k wall time (interleaved), the ratios, the validation error each
 reaches, and peak traced memory (tracemalloc, in separate runs so it does not slow the timed
 ones).
 
@@ -14,13 +21,16 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 import timeit
 import tracemalloc
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import least_squares
 
+from aacmm_daemon.driver import PointPipeline
 from aacmm_daemon.kinematics import (
     PAPER_PARAMETERS,
     ForwardModel,
@@ -29,8 +39,21 @@ from aacmm_daemon.kinematics import (
     paper_truth,
     probe_points,
 )
+from aacmm_daemon.kinematics.jacobian import (
+    INDEX,
+    PARAMETER_COUNT,
+    from_internal,
+    internal_vector,
+    point_jacobian,
+)
+from aacmm_daemon.services.calibration import CalibrationService
+from aacmm_daemon.services.parameters import ParameterService
+from aacmm_daemon.store import Store
 
 SIZES = (50, 2_000, 10_000)
+SERVICE_POSES = 2_000
+IDENTIFIABLE = tuple(n for n in PAPER_PARAMETERS if n not in ("theta6", "alpha6"))
+"""The paper's 25 minus the structurally dependent pair identify() fixes on this arm."""
 
 
 def baseline(nominal: ParameterSet, q_deg: np.ndarray, reference: np.ndarray) -> ParameterSet:
@@ -43,6 +66,57 @@ def baseline(nominal: ParameterSet, q_deg: np.ndarray, reference: np.ndarray) ->
 
     fit = least_squares(residuals, nominal.values(PAPER_PARAMETERS), jac="2-point")
     return nominal.with_values(dict(zip(PAPER_PARAMETERS, fit.x, strict=True)))
+
+
+def lm_analytic(nominal: ParameterSet, q_deg: np.ndarray, reference: np.ndarray) -> ParameterSet:
+    """MINPACK LM on the identifiable parameters, with our analytic Jacobian."""
+    kept = [INDEX[n] for n in IDENTIFIABLE]
+    q_rad, start = np.radians(q_deg), internal_vector(nominal)
+    target = np.ascontiguousarray(reference.T).reshape(-1)
+
+    def vector(x: np.ndarray) -> np.ndarray:
+        v = start.copy()
+        v[kept] = x
+        return v
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        points = ForwardModel(from_internal(nominal, vector(x))).points_rad(q_rad)
+        return np.ascontiguousarray(points.T).reshape(-1) - target
+
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        _, jac = point_jacobian(vector(x), q_rad)
+        return jac.reshape(PARAMETER_COUNT, -1).T[:, kept]
+
+    fit = least_squares(residuals, start[kept], jac=jacobian, method="lm")
+    return from_internal(nominal, vector(fit.x))
+
+
+def service_run(nominal: ParameterSet, q_deg: np.ndarray, reference: np.ndarray) -> Callable:
+    """A calibration as the POST runs it, on a real store holding the points."""
+    folder = Path(tempfile.mkdtemp(prefix="aacmm-bench-"))
+    store = Store(folder / "bench.sqlite3")
+    parameters = ParameterService(store, PointPipeline(parameters=nominal))
+    parameters.ensure_active(nominal)
+    session = store.create_session("bench", kind="reference")
+    records = [
+        {
+            "source": "manual",
+            "seq": k,
+            "counts": [0] * 6,
+            "q_deg": q.tolist(),
+            "device_time_us": k,
+            "host_time": 0.0,
+            "x_mm": 0.0,
+            "y_mm": 0.0,
+            "z_mm": 0.0,
+            "parameter_set_id": 1,
+            "reference_mm": r.tolist(),
+        }
+        for k, (q, r) in enumerate(zip(q_deg, reference, strict=True))
+    ]
+    store.add_points_many(session.id, records)
+    service = CalibrationService(store, parameters)
+    return lambda: service.run([session.id])
 
 
 def peak_mib(task: Callable[[], object]) -> float:
@@ -59,9 +133,9 @@ def main() -> None:
     q_val = 180.0 - rng.uniform(0.0, 360.0, (1_000, 6))
     ref_val = probe_points(truth, q_val)
     print(
-        f"{'poses':>7} {'identify ms':>12} {'2-point ms':>11} {'ratio':>7} "
-        f"{'identify val. max mm':>21} {'2-point val. max mm':>20} "
-        f"{'identify MiB':>13} {'2-point MiB':>12}"
+        f"{'poses':>7} {'identify ms':>12} {'LM ms':>8} {'ratio':>6} {'2-point ms':>11} "
+        f"{'ratio':>7} {'identify val. max mm':>21} {'LM val. max mm':>15} "
+        f"{'2-point val. max mm':>20} {'identify MiB':>13} {'2-point MiB':>12}"
     )
     for n in SIZES:
         q = 180.0 - rng.uniform(0.0, 360.0, (n, 6))
@@ -74,18 +148,36 @@ def main() -> None:
         def theirs(q: np.ndarray = q, ref: np.ndarray = ref) -> ParameterSet:
             return baseline(nominal, q, ref)
 
-        # Interleaved, best of each: a load spike on the shared machine hits both alike.
+        def lm(q: np.ndarray = q, ref: np.ndarray = ref) -> ParameterSet:
+            return lm_analytic(nominal, q, ref)
+
+        # Interleaved, best of each: a load spike on the shared machine hits all alike.
         times = [
-            (timeit.timeit(ours, number=1), timeit.timeit(theirs, number=1)) for _ in range(repeats)
+            tuple(timeit.timeit(task, number=1) for task in (ours, lm, theirs))
+            for _ in range(repeats)
         ]
-        t_ours, t_theirs = (min(column) for column in zip(*times, strict=True))
-        err_ours = np.abs(probe_points(ours(), q_val) - ref_val).max()
-        err_theirs = np.abs(probe_points(theirs(), q_val) - ref_val).max()
+        t_ours, t_lm, t_theirs = (min(column) for column in zip(*times, strict=True))
+        err_ours, err_lm, err_theirs = (
+            np.abs(probe_points(task(), q_val) - ref_val).max() for task in (ours, lm, theirs)
+        )
         print(
-            f"{n:>7} {t_ours * 1e3:>12.2f} {t_theirs * 1e3:>11.1f} {t_theirs / t_ours:>6.1f}x "
-            f"{err_ours:>21.2e} {err_theirs:>20.2e} "
+            f"{n:>7} {t_ours * 1e3:>12.2f} {t_lm * 1e3:>8.1f} {t_lm / t_ours:>5.2f}x "
+            f"{t_theirs * 1e3:>11.1f} {t_theirs / t_ours:>6.1f}x "
+            f"{err_ours:>21.2e} {err_lm:>15.2e} {err_theirs:>20.2e} "
             f"{peak_mib(ours):>13.1f} {peak_mib(theirs):>12.1f}"
         )
+        if n == SERVICE_POSES:
+            run = service_run(nominal, q, ref)
+            pairs = [
+                (timeit.timeit(run, number=1), timeit.timeit(ours, number=1))
+                for _ in range(repeats)
+            ]
+            t_service, t_alone = (min(column) for column in zip(*pairs, strict=True))
+            print(
+                f"  calibration service at {n} points (what the POST runs): "
+                f"{t_service * 1e3:.1f} ms against identify() {t_alone * 1e3:.1f} ms: "
+                f"{t_service / t_alone:.2f}x"
+            )
 
 
 if __name__ == "__main__":

@@ -32,7 +32,6 @@ from aacmm_daemon.kinematics.workspace import Workspace
 
 MEASURED_SAMPLE = 250
 """The prediction at the measured poses is averaged over at most about this many of them."""
-_KIND_OF_BLOCK = {"reference": "reference_points", "seat": "fixed_point", "sphere": "sphere"}
 
 
 @dataclass(frozen=True)
@@ -61,29 +60,26 @@ def _point_entries(
     """Report entries of the points (not distances), or of those the mask `only` selects."""
     groups = fit.groups
     mine = np.flatnonzero(groups.rejectable)
-    numbers = np.arange(len(mine))
+    numbers = np.arange(len(mine)).tolist()
     if only is not None:
-        numbers, mine = numbers[only[mine]], mine[only[mine]]
+        chosen = only[mine]
+        numbers, mine = np.flatnonzero(chosen).tolist(), mine[chosen]
     outlier = fit.outliers[mine].tolist()
     weights = fit.weights[mine].tolist()
     t = fit.standardised[mine].tolist()
-    reject = groups.reject[mine].tolist()
-    kinds = [_KIND_OF_BLOCK[groups.kind[g]] for g in mine]
     residuals = np.zeros((len(mine), 3))
     for b, block_errors in enumerate(errors):
         where = groups.block[mine] == b
         residuals[where] = block_errors[groups.local[mine][where]]
     return [
         {
-            "index": int(number),
+            "index": number,
             "session_id": None,
             "point_id": None,
-            "kind": kinds[k],
             "residual_mm": residual,
             "weight": weights[k],
             "outlier": outlier[k],
             "standardised": t[k],
-            "threshold": reject[k],
         }
         for k, (number, residual) in enumerate(zip(numbers, residuals.tolist(), strict=True))
     ]
@@ -110,12 +106,14 @@ def assess(
     artefact_names: Sequence[str],
     parameters: ParameterSet,
     *,
+    nominal: ParameterSet,
     unit_mm: float,
     stated: Mapping[str, float],
     workspace: Workspace,
     errors: Sequence[np.ndarray],
 ) -> Assessment:
-    """The trust figures of a converged fit at `parameters` (the identified set)."""
+    """The trust figures of a converged fit at `parameters` (the identified set); the workspace
+    sample is drawn for the `nominal` geometry (reachability does not hang on microns)."""
     solution = fit.solution
     unknowns = [*kept, *artefact_names]
     dof = fit.rows_used - len(unknowns)
@@ -149,7 +147,7 @@ def assess(
     spread = np.sqrt(np.maximum(np.diag(covariance), 0.0)) * factors
     arm = covariance[: len(kept), : len(kept)]
     columns = [INDEX[n] for n in kept]
-    sample = workspace.sample(parameters)
+    sample = workspace.sample(nominal)
     predicted = error_figures(point_variances(parameters, columns, arm, sample))
     measured_q = all_poses(blocks)
     stride = max(1, len(measured_q) // MEASURED_SAMPLE)
@@ -166,6 +164,7 @@ def assess(
         covariance=arm,
         q_deg=measured_q,
         workspace=workspace,
+        sample=sample,
         rows=fit.rows_used,
         nuisance=nuisance,
         predicted_rms_mm=predicted["rms"],

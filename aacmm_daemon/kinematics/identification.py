@@ -379,6 +379,7 @@ def identify(
         kept,
         artefact_names,
         result,
+        nominal=nominal,
         unit_mm=data.unit_mm,
         stated=data.stated,
         workspace=workspace,

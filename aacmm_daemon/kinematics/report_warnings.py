@@ -51,6 +51,8 @@ class Design:
     covariance: np.ndarray
     q_deg: np.ndarray
     workspace: Workspace
+    sample: np.ndarray
+    """The workspace sample's poses (degrees)."""
     rows: int
     nuisance: int
     predicted_rms_mm: float
@@ -87,7 +89,7 @@ def joints_to_widen(design: Design, threshold: float) -> list[int]:
     """The fewest joints (1-based, greedy) whose widening brings the ratio below threshold."""
     rng = np.random.default_rng(_WIDEN_SEED)
     spread = design.workspace.draw(len(design.q_deg), rng)
-    workspace_q = design.workspace.sample(design.parameters)
+    workspace_q = design.sample
     chosen: list[int] = []
     current = design.q_deg.copy()
     while len(chosen) < current.shape[1]:
@@ -108,7 +110,7 @@ def joints_to_widen(design: Design, threshold: float) -> list[int]:
 
 def dominant_parameters(design: Design) -> list[tuple[str, float]]:
     """The fewest parameters whose shares of the predicted workspace variance reach 80 %."""
-    workspace_q = design.workspace.sample(design.parameters)
+    workspace_q = design.sample
     moment = _information(design.parameters, design.columns, workspace_q)
     shares = np.diag(design.covariance @ moment)
     total = float(shares.sum())

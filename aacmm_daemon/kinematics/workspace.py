@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from aacmm_daemon.kinematics.forward import probe_points
-from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
+from aacmm_daemon.kinematics.parameters import JOINTS, PARAMETER_NAMES, ParameterSet
 
 JOINT_RANGES_DEG: tuple[tuple[float, float], ...] = ((-180.0, 180.0),) * JOINTS
 WORKSPACE_POSES = 500
@@ -47,7 +47,7 @@ class Workspace:
 
     def sample(self, parameters: ParameterSet) -> np.ndarray:
         """The reachable sample for this geometry (probe above the mounting plane), degrees."""
-        key = repr(parameters.to_dict())
+        key = repr(parameters.values(PARAMETER_NAMES))
         if key not in self._cache:
             rng = np.random.default_rng(self.seed)
             found: list[np.ndarray] = []

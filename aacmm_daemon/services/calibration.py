@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from aacmm_daemon.kinematics import ParameterSet
 from aacmm_daemon.kinematics import identify as identify_geometry
@@ -26,6 +26,8 @@ from aacmm_daemon.services.traceability import traceability
 from aacmm_daemon.store import CalibrationRecord, ParameterRecord, Store
 
 _FIGURE = {True: "distance error", False: "artefact residual"}
+_BLAS = ThreadpoolController()
+"""Found once: looking the BLAS libraries up costs more than a small calibration."""
 
 
 def _identify_input(data: ObservationData) -> object:
@@ -80,7 +82,9 @@ class CalibrationService:
             options["validation"] = _identify_input(validation)
         if free is not None:
             options["free"] = list(free)
-        with threadpool_limits(limits=1):
+        # One BLAS thread: a second one costs 1.4-2.2x the CPU for no gain on these sizes, and
+        # the live stream and the HTTP server need the other core.
+        with _BLAS.limit(limits=1):
             if fit.reference_only and not fit.states_uncertainty:
                 result = identify_geometry(
                     nominal, *fit.references(), uncertainty_mm=reference_uncertainty_mm, **options
