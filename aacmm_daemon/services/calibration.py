@@ -18,6 +18,7 @@ from threadpoolctl import ThreadpoolController
 
 from aacmm_daemon.kinematics import ParameterSet
 from aacmm_daemon.kinematics import identify as identify_geometry
+from aacmm_daemon.kinematics.guidance import suggest_poses
 from aacmm_daemon.kinematics.report_warnings import outliers as outliers_warning
 from aacmm_daemon.services.errors import ActivationRefusedError, InvalidInputError, NotFoundError
 from aacmm_daemon.services.observations import ObservationData, collect
@@ -117,6 +118,19 @@ class CalibrationService:
         if validation is not None:
             report["validation_observations"] = [c.to_dict() for c in validation.contributions]
         return self._store.add_calibration(report, fit_ids, check_ids, record.id)
+
+    def guide(
+        self, session_id: int, *, count: int = 10, uncertainty_mm: float = 0.005
+    ) -> dict[str, Any]:
+        """The next poses to capture in a session (kinematics.guidance), for the active set."""
+        session = self._store.session(session_id)
+        points = self._store.calibration_points(session_id)
+        if session is None or points is None:
+            raise NotFoundError(f"session {session_id} does not exist")
+        parameter_set_id, active = self._parameters.active()
+        with _BLAS.limit(limits=1):
+            found = suggest_poses(active, points.q_deg, count=count, uncertainty_mm=uncertainty_mm)
+        return {"session_id": session_id, "parameter_set_id": parameter_set_id, **found.to_dict()}
 
     def record(self, calibration_id: int) -> CalibrationRecord:
         record = self._store.calibration(calibration_id)

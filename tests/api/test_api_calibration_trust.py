@@ -64,3 +64,22 @@ def test_a_blunder_is_flagged_with_its_session_and_point_ids_and_deleting_it_cle
     assert not any(p["outlier"] for p in again["points"])
     assert "outliers" not in [w["code"] for w in again["warnings"]]
     assert again["robust"]["applied"] is False
+
+
+def test_guidance_suggests_poses_that_lower_the_predicted_error(http: httpx.Client) -> None:
+    session = http.post("/v1/sessions", json={"name": "few", "kind": "reference"}).json()["id"]
+    empty = http.get(f"/v1/sessions/{session}/guidance", params={"count": 3})
+    assert empty.status_code == 200, empty.text
+    assert empty.json()["poses"] == 0 and empty.json()["predicted_error_mm"] is None
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(-150.0, 150.0, size=(12, 6)).tolist():
+        move_to(http, q)
+        response = http.post(f"/v1/sessions/{session}/points", json={"reference_mm": truth(http)})
+        assert response.status_code == 201
+    found = http.get(f"/v1/sessions/{session}/guidance", params={"count": 5}).json()
+    assert found["poses"] == 12 and len(found["suggestions"]) == 5
+    errors = [s["predicted_error_mm"]["rms"] for s in found["suggestions"]]
+    assert errors == sorted(errors, reverse=True) and errors[0] < found["predicted_error_mm"]["rms"]
+    assert all(len(s["q_deg"]) == 6 for s in found["suggestions"])
+    problem(http.get("/v1/sessions/999999/guidance"), 404)
+    problem(http.get(f"/v1/sessions/{session}/guidance", params={"count": 0}), 422)
