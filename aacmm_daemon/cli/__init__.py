@@ -15,6 +15,7 @@ COMMANDS: dict[str, str] = {
     "fk": "aacmm_daemon.cli.fk",
     "calibrate": "aacmm_daemon.cli.calibrate",
     "verify": "aacmm_daemon.cli.verify",
+    "guide": "aacmm_daemon.cli.guide",
 }
 
 
