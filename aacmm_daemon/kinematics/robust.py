@@ -21,6 +21,7 @@ beyond the rejection threshold.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Literal
 
 import numpy as np
@@ -143,12 +144,18 @@ def standardised(
     return np.sqrt(squares) / per_point, scales
 
 
+@lru_cache(maxsize=256)
+def _quantiles(rows: int, points: int) -> tuple[float, float]:
+    """sqrt of the chi-square quantiles for a point of `rows` rows among `points` points."""
+    reject = float(np.sqrt(chi2.ppf(1.0 - REJECT_ALPHA / max(points, 1), rows)))
+    return reject, float(np.sqrt(chi2.ppf(HUBER_QUANTILE, rows)))
+
+
 def _thresholds(size: np.ndarray, points: int) -> tuple[np.ndarray, np.ndarray]:
     """Per point: the rejection threshold k and the Huber corner c (in units of t)."""
     sizes, inverse = np.unique(np.maximum(size, 1), return_inverse=True)
-    reject = np.sqrt(chi2.ppf(1.0 - REJECT_ALPHA / max(points, 1), sizes))
-    corner = np.sqrt(chi2.ppf(HUBER_QUANTILE, sizes))
-    return reject[inverse], corner[inverse]
+    found = np.array([_quantiles(int(rows), points) for rows in sizes]).reshape(-1, 2)
+    return found[inverse, 0], found[inverse, 1]
 
 
 def huber_weights(t: np.ndarray, groups: Groups) -> np.ndarray:

@@ -31,7 +31,9 @@ class Workspace:
     ranges_deg: tuple[tuple[float, float], ...] = JOINT_RANGES_DEG
     poses: int = WORKSPACE_POSES
     seed: int = WORKSPACE_SEED
-    _cache: dict[str, np.ndarray] = field(default_factory=dict, compare=False, repr=False)
+    _cache: dict[tuple[float, ...], np.ndarray] = field(
+        default_factory=dict, compare=False, repr=False
+    )
 
     @property
     def low(self) -> np.ndarray:
@@ -47,7 +49,7 @@ class Workspace:
 
     def sample(self, parameters: ParameterSet) -> np.ndarray:
         """The reachable sample for this geometry (probe above the mounting plane), degrees."""
-        key = repr(parameters.values(PARAMETER_NAMES))
+        key = tuple(parameters.values(PARAMETER_NAMES).tolist())
         if key not in self._cache:
             rng = np.random.default_rng(self.seed)
             found: list[np.ndarray] = []
