@@ -191,7 +191,7 @@ class ReportPoint(Response):
     session_id: int | None
     point_id: int | None = Field(description="the stored point (DELETE it and refit)")
     residual_mm: list[float] = Field(description="[dx, dy, dz] after the fit, mm")
-    weight: float = Field(description="robust weight: 1 normal, 0 rejected")
+    weight: float = Field(description="robust weight (unitless): 1 normal, 0 rejected")
     outlier: bool
 
 

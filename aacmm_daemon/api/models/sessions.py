@@ -69,7 +69,10 @@ class Traced(RequestBody):
         "weights the calibration",
     )
     temperature_c: float | None = Field(
-        default=None, ge=-50.0, le=100.0, description="artefact temperature when measured, °C"
+        default=None,
+        ge=-50.0,
+        le=100.0,
+        description="artefact temperature when measured, degrees Celsius",
     )
 
 
@@ -163,6 +166,9 @@ class SessionCreate(RequestBody):
                 return None
             raise ValueError(f"a {kind} session needs its artefact (see the kind's description)")
         checked = model.model_validate(artefact).model_dump()
+        for key in Traced.model_fields:
+            if checked.get(key) is None:
+                checked.pop(key, None)
         if kind == "length_bar" and checked["ends"] is None:
             checked["ends"] = [f"{checked['id']}-a", f"{checked['id']}-b"]
         return checked
