@@ -26,7 +26,12 @@ from aacmm_daemon.kinematics.identifiability import analyse_identifiability
 from aacmm_daemon.kinematics.jacobian import INDEX, internal_vector, point_jacobian
 from aacmm_daemon.kinematics.observations import check_poses
 from aacmm_daemon.kinematics.parameters import PAPER_PARAMETERS, ParameterSet
-from aacmm_daemon.kinematics.workspace import DEFAULT_WORKSPACE, Workspace, coverage
+from aacmm_daemon.kinematics.workspace import (
+    DEFAULT_WORKSPACE,
+    Workspace,
+    coverage,
+    coverage_entries,
+)
 
 CANDIDATES = 2000
 CANDIDATE_SEED = 4242
@@ -58,10 +63,7 @@ class Guidance:
                 {"q_deg": [float(v) for v in q], "predicted_error_mm": error}
                 for q, error in self.suggestions
             ],
-            "joint_coverage": [
-                {"joint": j + 1, "min_deg": lo, "max_deg": hi, "fraction": f}
-                for j, (lo, hi, f) in enumerate(self.coverage)
-            ],
+            "joint_coverage": coverage_entries(self.coverage),
             "criterion": "A-optimal greedy: each suggestion is the candidate that most lowers "
             "the mean predicted point variance over the workspace sample",
             "candidates": {

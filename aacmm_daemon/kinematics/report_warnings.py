@@ -32,7 +32,7 @@ import numpy as np
 from aacmm_daemon.kinematics.diagnostics import VarianceComponent
 from aacmm_daemon.kinematics.jacobian import internal_vector, point_jacobian
 from aacmm_daemon.kinematics.parameters import ParameterSet
-from aacmm_daemon.kinematics.workspace import Workspace, coverage, joint_of
+from aacmm_daemon.kinematics.workspace import Workspace, coverage, coverage_entries, joint_of
 
 POSES_PER_PARAMETER = 1.0
 WEAK_FACTOR = 2.0
@@ -173,10 +173,7 @@ def weak_identifiability(design: Design) -> dict[str, Any] | None:
         "parameters": [n for n, _ in dominant],
         "shares": {n: s for n, s in dominant},
         "joints": joints,
-        "joint_coverage": [
-            {"joint": j + 1, "min_deg": lo, "max_deg": hi, "fraction": f}
-            for j, (lo, hi, f) in enumerate(spans)
-        ],
+        "joint_coverage": coverage_entries(spans),
         "parameter_joints": sorted({j for j in (joint_of(n) for n, _ in dominant) if j}),
     }
 

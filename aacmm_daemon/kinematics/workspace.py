@@ -10,7 +10,6 @@ table or a tripod cannot reach below it.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -83,6 +82,14 @@ def coverage(q_deg: np.ndarray, workspace: Workspace) -> list[tuple[float, float
     ]
 
 
+def coverage_entries(spans: list[tuple[float, float, float]]) -> list[dict[str, Any]]:
+    """`coverage` as the JSON the report and the guidance give."""
+    return [
+        {"joint": j + 1, "min_deg": lo, "max_deg": hi, "fraction": f}
+        for j, (lo, hi, f) in enumerate(spans)
+    ]
+
+
 def joint_of(name: str) -> int | None:
     """The joint (1-based) a parameter belongs to: a trailing joint number, if any."""
     digits = name.rstrip("_").split("_")[0]
@@ -91,10 +98,6 @@ def joint_of(name: str) -> int | None:
         return None
     joint = int(tail)
     return joint if 1 <= joint <= JOINTS else None
-
-
-def joints_named(names: Sequence[str]) -> list[int]:
-    return sorted({j for j in map(joint_of, names) if j is not None})
 
 
 DEFAULT_WORKSPACE = Workspace()
