@@ -41,6 +41,23 @@ def to_degrees(names: Sequence[str]) -> np.ndarray:
     return np.array([math.degrees(1.0) if n in INDEX and is_angle(n) else 1.0 for n in names])
 
 
+def uncertainties(
+    solution: Solution, unknowns: Sequence[str], equations: int
+) -> tuple[dict[str, float | None], float | None]:
+    """Standard uncertainties (mm, degrees) of the unknowns and the residual sigma."""
+    dof = equations - len(unknowns)
+    if dof <= 0:
+        return dict.fromkeys(unknowns), None
+    variance = solution.cost / dof
+    covariance = variance * np.linalg.inv(solution.normal)
+    spread = np.sqrt(np.diag(covariance)) / solution.scales[: len(unknowns)]
+    values = {
+        name: float(math.degrees(u) if name in INDEX and is_angle(name) else u)
+        for name, u in zip(unknowns, spread, strict=True)
+    }
+    return values, math.sqrt(variance)
+
+
 def inverse_normal(solution: Solution) -> np.ndarray:
     """(J^T W J)^-1 of the unknowns, internal units."""
     n = solution.normal.shape[0]

@@ -21,7 +21,6 @@ and degrees. The unit variance is sigma^2 over the square of the stated uncertai
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -249,23 +248,6 @@ def _wrapped(found: ParameterSet, nominal: ParameterSet, names: Sequence[str]) -
         if is_angle(n)
     }
     return found.with_values(turns)
-
-
-def uncertainties(
-    solution: Solution, unknowns: Sequence[str], equations: int
-) -> tuple[dict[str, float | None], float | None]:
-    """Standard uncertainties (mm, degrees) of the unknowns and the residual sigma."""
-    dof = equations - len(unknowns)
-    if dof <= 0:
-        return dict.fromkeys(unknowns), None
-    variance = solution.cost / dof
-    covariance = variance * np.linalg.inv(solution.normal)
-    spread = np.sqrt(np.diag(covariance)) / solution.scales[: len(unknowns)]
-    values = {
-        name: float(math.degrees(u) if name in INDEX and is_angle(name) else u)
-        for name, u in zip(unknowns, spread, strict=True)
-    }
-    return values, math.sqrt(variance)
 
 
 def not_converged(solution: Solution) -> CalibrationError:
