@@ -208,7 +208,12 @@ def inconsistent_weights(components: Sequence[VarianceComponent]) -> dict[str, A
     parts = [
         f"{c.kind}: stated {1e3 * c.stated_mm:.3g} µm, the residuals say "
         f"{1e3 * (c.estimated_mm or 0.0):.3g} µm (chi-square {c.chi_square:.3g} on "
-        f"{c.redundancy:.3g} degrees of freedom, p = {c.p_value:.2g})"
+        f"{c.redundancy:.3g} degrees of freedom, p = {c.p_value:.2g}; "
+        + (
+            "the fit trusts this kind too much and the reported uncertainties are too small)"
+            if (c.estimated_mm or 0.0) > c.stated_mm
+            else "it scatters less than stated, so the reported uncertainties are pessimistic)"
+        )
         for c in bad
     ]
     return {
