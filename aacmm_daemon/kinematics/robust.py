@@ -35,6 +35,9 @@ from aacmm_daemon.kinematics.solver import Solution, solve
 Linearisation = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 RobustMode = Literal["off", "huber", "auto"]
+POINT_KINDS = ("reference", "seat", "sphere")
+"""Kinds whose observations are points (may be down-weighted); any other kind's rows, such as
+a distance, always keep weight 1."""
 ROBUST_MODES: tuple[str, ...] = ("off", "huber", "auto")
 REJECT_ALPHA = 0.01
 HUBER_QUANTILE = 0.95
@@ -65,7 +68,7 @@ class Groups:
     size: np.ndarray
     """Per point: its rows."""
     rejectable: np.ndarray
-    """Per point: whether it may be down-weighted (every kind but a distance)."""
+    """Per point: whether it may be down-weighted (the POINT_KINDS)."""
     reject: np.ndarray
     corner: np.ndarray
     """Per point: the rejection threshold k and the Huber corner c, in units of t."""
@@ -88,7 +91,7 @@ def _block_points(block: ResidualBlock) -> tuple[np.ndarray, list[str], np.ndarr
         return rows, ["seat"] * n + ["length"] * d, np.r_[np.arange(n), np.arange(d)]
     if block.kind == "spheres":
         return np.arange(m), ["sphere"] * m, np.arange(m)
-    return np.arange(m), ["length"] * m, np.arange(m)
+    return np.arange(m), [block.kind] * m, np.arange(m)
 
 
 def observation_groups(blocks: list[ResidualBlock]) -> Groups:
@@ -103,7 +106,7 @@ def observation_groups(blocks: list[ResidualBlock]) -> Groups:
         start += len(block_kinds)
     row_index = np.concatenate(rows)
     size = np.bincount(row_index, minlength=len(kinds))
-    rejectable = np.array([k != "length" for k in kinds], dtype=bool)
+    rejectable = np.array([k in POINT_KINDS for k in kinds], dtype=bool)
     reject, corner = _thresholds(size, int(np.count_nonzero(rejectable)))
     return Groups(
         rows=row_index,
