@@ -21,27 +21,27 @@ and degrees. The unit variance is sigma^2 over the square of the stated uncertai
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
+from aacmm_daemon.kinematics.artefacts import check_uncertainty
+from aacmm_daemon.kinematics.assessment import Assessment, assess
 from aacmm_daemon.kinematics.block_stack import (
     all_poses,
     fit_nuisance,
     nuisance_names,
     residual_report,
-    stack,
     states,
 )
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.identifiability import (
+    RANK_TOLERANCE,
     Dependency,
     check_conditioning,
-    reduced_singular_values,
-    without_rounding,
+    gram_singular_values,
 )
 from aacmm_daemon.kinematics.jacobian import INDEX
 from aacmm_daemon.kinematics.observation_set import DEFAULT_UNCERTAINTY_MM, ObservationSet
@@ -53,8 +53,15 @@ from aacmm_daemon.kinematics.parameters import (
     is_angle,
 )
 from aacmm_daemon.kinematics.report import report_dict
-from aacmm_daemon.kinematics.solver import MAX_ITERATIONS, Solution, solve
+from aacmm_daemon.kinematics.robust import RobustMode, check_mode, robust_fit
+from aacmm_daemon.kinematics.solver import (
+    MAX_ITERATIONS,
+    Solution,
+    accumulate,
+    solve,
+)
 from aacmm_daemon.kinematics.structure import Structure, analyse_structure, require_scale
+from aacmm_daemon.kinematics.workspace import DEFAULT_WORKSPACE, Workspace
 
 STILL_JOINT_DEG = 1.0
 _IDENTITY_KEYS = ("id", "name", "created")
@@ -86,6 +93,15 @@ class IdentificationResult:
     artefacts: tuple[dict[str, Any], ...]
     unit_variance: float | None
     structure: Structure
+    assessment: Assessment
+
+    @property
+    def warnings(self) -> list[dict[str, Any]]:
+        return self.assessment.warnings
+
+    @property
+    def points(self) -> list[dict[str, Any]]:
+        return self.assessment.points
 
     @property
     def kinds(self) -> tuple[str, ...]:
@@ -121,9 +137,16 @@ class _Data:
     blocks: list[ObservationBlock]
     description: str
     unit_mm: float
+    stated: Mapping[str, float]
 
 
-def _data(q_deg: object, reference_mm: object, observations: object, weights: object) -> _Data:
+def _data(
+    q_deg: object,
+    reference_mm: object,
+    observations: object,
+    weights: object,
+    uncertainty_mm: float | None,
+) -> _Data:
     if observations is None:
         if q_deg is None or reference_mm is None:
             raise CalibrationError(
@@ -132,7 +155,14 @@ def _data(q_deg: object, reference_mm: object, observations: object, weights: ob
             )
         block = ReferencePoints(q_deg, reference_mm, weights, label="identification poses")
         unit = DEFAULT_UNCERTAINTY_MM["reference"]
-        return _Data([block], f"{block.poses} reference points", unit)
+        if uncertainty_mm is not None:
+            unit = check_uncertainty(uncertainty_mm, "the reference instrument's uncertainty_mm")
+        return _Data([block], f"{block.poses} reference points", unit, {"reference": unit})
+    if uncertainty_mm is not None:
+        raise CalibrationError(
+            "an observation set states its uncertainties itself: put the reference "
+            "instrument's into its uncertainty_mm.reference"
+        )
     if q_deg is not None or reference_mm is not None:
         raise CalibrationError(
             "give either joint angles with reference points or an observation set, not both: "
@@ -144,10 +174,25 @@ def _data(q_deg: object, reference_mm: object, observations: object, weights: ob
             "uncertainty_mm per kind or per item instead"
         )
     data = ObservationSet.coerce(observations)
-    return _Data(data.blocks(), data.describe(), data.unit_mm)
+    return _Data(data.blocks(), data.describe(), data.unit_mm, _stated(data))
+
+
+def _stated(data: ObservationSet) -> dict[str, float]:
+    """Per kind, the median stated uncertainty over its items (the set's value where unstated)."""
+    u = data.uncertainty_mm
+    items: dict[str, list[float]] = {
+        "seat": [p.uncertainty_mm or u["seat"] for p in data.fixed_points],
+        "length": [d.uncertainty_mm or u["length"] for d in data.distances],
+        "sphere": [s.uncertainty_mm or u["sphere"] for s in data.spheres],
+    }
+    if data.reference_points is not None:
+        spread = data.reference_points.uncertainty_mm
+        items["reference"] = np.where(np.isnan(spread), u["reference"], spread).tolist()
+    return {k: float(np.median(v)) if v else u[k] for k, v in {**u, **items}.items()}
 
 
 def _check_counts(data: _Data, names: Sequence[str]) -> None:
+    """Refuse fewer equations than identifiable parameters (the free ones minus the fixed)."""
     equations = sum(b.equations for b in data.blocks)
     nuisance = len(nuisance_names(data.blocks))
     if equations >= len(names) + nuisance:
@@ -155,13 +200,13 @@ def _check_counts(data: _Data, names: Sequence[str]) -> None:
     if nuisance == 0 and len(data.blocks) == 1:
         poses = data.blocks[0].poses
         raise CalibrationError(
-            f"{poses} poses give {equations} equations, fewer than the {len(names)} free "
+            f"{poses} poses give {equations} equations, fewer than the {len(names)} identifiable "
             f"parameters: capture at least {minimum_poses(len(names))} poses "
-            "(each pose gives 3 equations; at least one equation per free parameter)"
+            "(each pose gives 3 equations; at least one equation per identifiable parameter)"
         )
     raise CalibrationError(
-        f"{data.description} give {equations} equations, fewer than the {len(names)} free "
-        f"parameters plus {nuisance} artefact coordinates: touch the seats in more "
+        f"{data.description} give {equations} equations, fewer than the {len(names)} "
+        f"identifiable parameters plus {nuisance} artefact coordinates: touch the seats in more "
         "articulations, probe more sphere points, or add reference points"
     )
 
@@ -205,23 +250,6 @@ def _wrapped(found: ParameterSet, nominal: ParameterSet, names: Sequence[str]) -
     return found.with_values(turns)
 
 
-def uncertainties(
-    solution: Solution, unknowns: Sequence[str], equations: int
-) -> tuple[dict[str, float | None], float | None]:
-    """Standard uncertainties (mm, degrees) of the unknowns and the residual sigma."""
-    dof = equations - len(unknowns)
-    if dof <= 0:
-        return dict.fromkeys(unknowns), None
-    variance = solution.cost / dof
-    covariance = variance * np.linalg.inv(solution.normal)
-    spread = np.sqrt(np.diag(covariance)) / solution.scales[: len(unknowns)]
-    values = {
-        name: float(math.degrees(u) if name in INDEX and is_angle(name) else u)
-        for name, u in zip(unknowns, spread, strict=True)
-    }
-    return values, math.sqrt(variance)
-
-
 def not_converged(solution: Solution) -> CalibrationError:
     return CalibrationError(
         f"the least-squares solver did not converge in {solution.iterations} iterations "
@@ -231,16 +259,21 @@ def not_converged(solution: Solution) -> CalibrationError:
     )
 
 
-def _singular_values(
-    blocks: Sequence[ObservationBlock],
-    parameters: ParameterSet,
-    nuisance: Sequence[np.ndarray],
-    names: Sequence[str],
-) -> tuple[float, ...]:
-    """Of the free columns at the solution, with the artefact positions projected out."""
-    arm, own = stack([b.linearise(parameters, n) for b, n in zip(blocks, nuisance, strict=True)])
-    jacobian = np.hstack([own, without_rounding(arm)[:, [INDEX[n] for n in names]]])
-    return tuple(float(s) for s in reduced_singular_values(jacobian, own.shape[1]))
+def _gram(full: np.ndarray, names: Sequence[str], nuisance: int) -> np.ndarray:
+    """J^T J of the artefact coordinates then `names`, from the full normal matrix, with the
+    columns of no effect zero (as `without_rounding` makes them)."""
+    arm = len(full) - nuisance
+    diagonal = np.diag(full)[:arm]
+    effect = diagonal > (RANK_TOLERANCE**2) * float(diagonal.max())
+    columns = [*range(arm, len(full)), *(INDEX[n] for n in names)]
+    keep = np.r_[np.ones(nuisance, dtype=bool), effect[[INDEX[n] for n in names]]]
+    return np.where(np.outer(keep, keep), full[np.ix_(columns, columns)], 0.0)
+
+
+def _singular_values(solution: Solution, names: Sequence[str], nuisance: int) -> tuple[float, ...]:
+    """Of the free columns at the solution, artefact positions projected out (from J^T J)."""
+    gram = _gram(solution.full_normal, names, nuisance)
+    return tuple(float(v) for v in gram_singular_values(gram, nuisance, solution.equations))
 
 
 def _artefacts(
@@ -265,6 +298,9 @@ def identify(
     validation: tuple[object, object] | ObservationSet | Mapping[str, Any] | None = None,
     weights: object = None,
     max_iterations: int = MAX_ITERATIONS,
+    robust: RobustMode | str = "auto",
+    uncertainty_mm: float | None = None,
+    workspace: Workspace = DEFAULT_WORKSPACE,
 ) -> IdentificationResult:
     """Identify the arm's geometry from reference points or an observation set of any kinds.
 
@@ -273,24 +309,29 @@ def identify(
     JSON document). `free` names the parameters allowed to change (default: the paper's 25);
     those the data cannot determine are fixed at `nominal` and reported with the reason.
     `validation` — (q_deg, reference_mm) or an observation set — is checked, not fitted.
+    `robust`: off (least squares), huber (IRLS always) or auto (IRLS when some point is beyond
+    the rejection rule of robust.py). `uncertainty_mm` is the reference instrument's standard
+    uncertainty for joint angles with reference points (default 0.005 mm); `workspace` is the
+    sample the predicted error is propagated over.
     """
+    mode = check_mode(robust)
     names = _free_names(free)
-    data = _data(q_deg, reference_mm, observations, weights)
+    data = _data(q_deg, reference_mm, observations, weights, uncertainty_mm)
     blocks = data.blocks
-    _check_counts(data, names)
     checked = _validation(validation)
     structure = analyse_structure(blocks, nominal, names)
-    require_scale(structure)
     kept = list(structure.kept)
+    _check_counts(data, kept)
+    require_scale(structure)
     artefact_names = nuisance_names(blocks)
     start_nuisance = fit_nuisance(blocks, nominal)
     start = [b.linearise(nominal, n) for b, n in zip(blocks, start_nuisance, strict=True)]
-    arm, own = stack(start)
     sensitivity = check_conditioning(
-        np.hstack([own, without_rounding(arm)[:, [INDEX[n] for n in kept]]]),
+        _gram(accumulate(start)[1], kept, len(artefact_names)),
         [*artefact_names, *kept],
         generic=False,
         note=_still_joints(all_poses(blocks)),
+        gram_rows=sum(b.equations for b in blocks),
     )
     solution = solve(
         blocks,
@@ -302,14 +343,31 @@ def identify(
     )
     if not solution.converged:
         raise not_converged(solution)
+    fit = robust_fit(blocks, solution, [INDEX[n] for n in kept], mode, max_iterations)
+    solution = fit.solution
+    if not solution.converged:
+        raise not_converged(solution)
     equations = sum(b.equations for b in blocks)
-    spread, sigma_mm = uncertainties(solution, [*kept, *artefact_names], equations)
     # A new parameter set: it keeps the nominal's notes, not its identity.
     extras = {k: v for k, v in nominal.extras.items() if k not in _IDENTITY_KEYS}
     result = replace(
         _wrapped(solution.parameters, nominal, kept),
         extras={**extras, "name": f"identified from {data.description}"},
     )
+    after = states(result, solution.nuisance)
+    assessment = assess(
+        blocks,
+        fit,
+        kept,
+        artefact_names,
+        result,
+        nominal=nominal,
+        unit_mm=data.unit_mm,
+        stated=data.stated,
+        workspace=workspace,
+        errors=[b.point_errors(*state) for b, state in zip(blocks, after, strict=True)],
+    )
+    sigma_mm, spread = assessment.sigma_mm, assessment.uncertainties
     return IdentificationResult(
         parameters=result,
         nominal=nominal,
@@ -317,7 +375,7 @@ def identify(
         fixed=structure.fixed,
         identified=tuple(kept),
         rank=structure.rank,
-        singular_values=_singular_values(blocks, result, solution.nuisance, names),
+        singular_values=_singular_values(solution, names, len(artefact_names)),
         sensitivity=sensitivity,
         dependencies=structure.dependencies,
         uncertainties={n: spread[n] for n in kept},
@@ -326,13 +384,12 @@ def identify(
         evaluations=solution.evaluations,
         residual_sigma_mm=sigma_mm,
         poses=sum(b.poses for b in blocks),
-        residuals=residual_report(
-            blocks, states(nominal, start_nuisance), states(result, solution.nuisance)
-        ),
+        residuals=residual_report(blocks, states(nominal, start_nuisance), after),
         validation=None if checked is None else _validation_report(checked, nominal, result),
         equations=equations,
         observations=data.description,
         artefacts=_artefacts(blocks, solution.nuisance, None if sigma_mm is None else spread),
         unit_variance=None if sigma_mm is None else (sigma_mm / data.unit_mm) ** 2,
         structure=structure,
+        assessment=assessment,
     )

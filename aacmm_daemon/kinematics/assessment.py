@@ -1,0 +1,200 @@
+"""How far a calibration can be trusted: the report parts computed from the final fit.
+
+Full covariance of the identified parameters, the predicted workspace error, per-kind variance
+components, per-point residuals with their robust weights, and the warnings (report_warnings.py).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from aacmm_daemon.kinematics import report_warnings
+from aacmm_daemon.kinematics.block_stack import all_poses
+from aacmm_daemon.kinematics.diagnostics import (
+    error_figures,
+    inverse_normal,
+    kind_leverages,
+    point_variances,
+    to_degrees,
+    variance_components,
+)
+from aacmm_daemon.kinematics.jacobian import INDEX
+from aacmm_daemon.kinematics.observations import ObservationBlock
+from aacmm_daemon.kinematics.parameters import ParameterSet
+from aacmm_daemon.kinematics.robust import RobustFit
+from aacmm_daemon.kinematics.workspace import Workspace
+
+MEASURED_SAMPLE = 250
+"""The prediction at the measured poses is averaged over at most about this many of them."""
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """Everything the report says about trust, in mm and degrees."""
+
+    uncertainties: dict[str, float | None]
+    sigma_mm: float | None
+    covariance: dict[str, Any] | None
+    predicted_error_mm: dict[str, Any] | None
+    variance_components: list[dict[str, Any]]
+    warnings: list[dict[str, Any]]
+    robust: dict[str, Any]
+    fit: RobustFit
+    errors: Sequence[np.ndarray]
+
+    @cached_property
+    def points(self) -> list[dict[str, Any]]:
+        """Every point's entry of the report, built when the report is (2,000 dicts cost)."""
+        return _point_entries(self.fit, self.errors)
+
+
+def _point_entries(
+    fit: RobustFit, errors: Sequence[np.ndarray], only: np.ndarray | None = None
+) -> list[dict[str, Any]]:
+    """Report entries of the points (not distances), or of those the mask `only` selects."""
+    groups = fit.groups
+    mine = np.flatnonzero(groups.rejectable)
+    numbers = np.arange(len(mine)).tolist()
+    if only is not None:
+        chosen = only[mine]
+        numbers, mine = np.flatnonzero(chosen).tolist(), mine[chosen]
+    outlier = fit.outliers[mine].tolist()
+    weights = fit.weights[mine].tolist()
+    t = fit.standardised[mine].tolist()
+    residuals = np.zeros((len(mine), 3))
+    for b, block_errors in enumerate(errors):
+        where = groups.block[mine] == b
+        residuals[where] = block_errors[groups.local[mine][where]]
+    return [
+        {
+            "index": number,
+            "session_id": None,
+            "point_id": None,
+            "residual_mm": residual,
+            "weight": weights[k],
+            "outlier": outlier[k],
+            "standardised": t[k],
+        }
+        for k, (number, residual) in enumerate(zip(numbers, residuals.tolist(), strict=True))
+    ]
+
+
+def _robust_summary(fit: RobustFit) -> dict[str, Any]:
+    return {
+        "mode": fit.mode,
+        "applied": fit.robust,
+        "reweights": fit.reweights,
+        "scale": dict(fit.scales),
+        "rule": "a point is an outlier when |r|/s exceeds sqrt(chi2 quantile at 1 - 0.01/G) for "
+        "its k rows (G points, s the kind's MAD scale); outliers get weight 0 in a robust fit, "
+        "points beyond sqrt(chi2_k(0.95)) the Huber weight c/t; distances are never "
+        "down-weighted",
+        "outliers": int(np.count_nonzero(fit.outliers)),
+    }
+
+
+def assess(
+    blocks: Sequence[ObservationBlock],
+    fit: RobustFit,
+    kept: Sequence[str],
+    artefact_names: Sequence[str],
+    parameters: ParameterSet,
+    *,
+    nominal: ParameterSet,
+    unit_mm: float,
+    stated: Mapping[str, float],
+    workspace: Workspace,
+    errors: Sequence[np.ndarray],
+) -> Assessment:
+    """The trust figures of a converged fit at `parameters` (the identified set); the workspace
+    sample is drawn for the `nominal` geometry (reachability does not hang on microns)."""
+    solution = fit.solution
+    unknowns = [*kept, *artefact_names]
+    dof = fit.rows_used - len(unknowns)
+    flagged = _point_entries(fit, errors, only=fit.outliers)
+    poses = int(sum(b.poses for b in blocks))
+    warnings: list[dict[str, Any]] = []
+    nuisance = len(artefact_names)
+    rows = sum(b.equations for b in blocks)
+    found = report_warnings.few_poses(poses, rows, nuisance, len(kept))
+    if found:
+        warnings.append(found)
+    found = report_warnings.outliers(flagged, fit.mode, fit.robust)
+    if found:
+        warnings.append(found)
+    if dof <= 0:
+        return Assessment(
+            dict.fromkeys(unknowns),
+            None,
+            None,
+            None,
+            [],
+            warnings,
+            _robust_summary(fit),
+            fit,
+            errors,
+        )
+    variance = solution.cost / dof
+    inverse = inverse_normal(solution)
+    covariance = variance * inverse
+    factors = to_degrees(unknowns)
+    spread = np.sqrt(np.maximum(np.diag(covariance), 0.0)) * factors
+    arm = covariance[: len(kept), : len(kept)]
+    columns = [INDEX[n] for n in kept]
+    sample = workspace.sample(nominal)
+    predicted = error_figures(point_variances(parameters, columns, arm, sample))
+    measured_q = all_poses(blocks)
+    stride = max(1, len(measured_q) // MEASURED_SAMPLE)
+    measured = error_figures(point_variances(parameters, columns, arm, measured_q[::stride]))
+    leverage = kind_leverages(solution, columns, fit.groups, inverse)
+    residuals = np.concatenate([p[0] for p in solution.pieces])
+    components = variance_components(
+        residuals, fit.weights[fit.groups.rows], leverage, fit.groups, unit_mm, stated
+    )
+    design = report_warnings.Design(
+        parameters=parameters,
+        names=tuple(kept),
+        columns=tuple(columns),
+        covariance=arm,
+        q_deg=measured_q,
+        workspace=workspace,
+        sample=sample,
+        rows=fit.rows_used,
+        nuisance=nuisance,
+        predicted_rms_mm=predicted["rms"],
+        measured_rms_mm=measured["rms"],
+    )
+    for found in (
+        report_warnings.weak_identifiability(design),
+        report_warnings.inconsistent_weights(components),
+    ):
+        if found:
+            warnings.append(found)
+    external = covariance * np.outer(factors, factors)
+    k = len(kept)
+    return Assessment(
+        uncertainties={n: float(u) for n, u in zip(unknowns, spread, strict=True)},
+        sigma_mm=math.sqrt(variance),
+        covariance={
+            "parameters": list(kept),
+            "matrix_mm_deg": external[:k, :k].tolist(),
+            "units": ["deg" if f != 1.0 else "mm" for f in factors[:k]],
+        },
+        predicted_error_mm={
+            **predicted,
+            "at_measured_poses": measured,
+            "workspace": workspace.describe(),
+            "method": "sqrt(trace(J C J^T)) of the probe point, C the full covariance above",
+        },
+        variance_components=[c.to_dict() for c in components],
+        warnings=warnings,
+        robust=_robust_summary(fit),
+        fit=fit,
+        errors=errors,
+    )
