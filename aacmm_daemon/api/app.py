@@ -22,6 +22,7 @@ from aacmm_daemon.api.models.sessions import ARTEFACT_SCHEMAS
 from aacmm_daemon.api.request_bodies import WRITE_METHODS, RequestBodies
 from aacmm_daemon.api.routes import (
     calibrations,
+    console,
     device,
     emulator,
     health,
@@ -31,6 +32,7 @@ from aacmm_daemon.api.routes import (
     verifications,
 )
 from aacmm_daemon.api.security import WriteAuthorization
+from aacmm_daemon.console import ConsoleAssets
 
 DESCRIPTION = """\
 Live compensated points, capture sessions, calibration and parameter-set versions of an
@@ -162,6 +164,7 @@ def create_app(context: AppContext) -> FastAPI:
         parameters.router,
         emulator.build_router(include_in_schema=context.emulator is not None),
         health.router,
+        console.build_router(ConsoleAssets()),
     ):
         app.include_router(router)
     token = context.security.api_token

@@ -1,0 +1,1 @@
+export const calibrationScreen = { build(section) { section.append("calibration"); } };

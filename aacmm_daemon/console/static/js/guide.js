@@ -1,0 +1,215 @@
+// A guided procedure: stages of captures, each stage one session on one artefact. The page says
+// what to touch next and how many remain; the points come from the probe button (a trigger
+// stored in the open session), from "Capture the current pose", or, on the emulated arm, from
+// the poses the daemon plans on the arm's true geometry (POST /v1/emulator/scenario).
+
+import { del, get, post } from "./api.js";
+import { clear, field, h } from "./dom.js";
+import { isEmulator } from "./state.js";
+import * as stream from "./stream.js";
+import { busy } from "./ui.js";
+
+const POLL_MS = 100;
+const CAPTURE_TIMEOUT_MS = 15000;
+
+/** A seeded generator (mulberry32): the same seed gives the same poses. */
+export function seeded(seed) {
+  let a = seed >>> 0;
+  return () => {
+    a = (a + 0x6d2b79f5) >>> 0;
+    let t = a;
+    t = Math.imul(t ^ (t >>> 15), t | 1);
+    t ^= t + Math.imul(t ^ (t >>> 7), t | 61);
+    return ((t ^ (t >>> 14)) >>> 0) / 4294967296;
+  };
+}
+
+/** `count` poses with every joint in ±150°, away from the ±180° wrap. */
+export function randomPoses(seed, count) {
+  const random = seeded(seed);
+  return Array.from({ length: count }, () => Array.from({ length: 6 }, () => -150 + 300 * random()));
+}
+
+async function waitForCount(sessionId, expected) {
+  const deadline = Date.now() + CAPTURE_TIMEOUT_MS;
+  for (;;) {
+    const session = await get(`v1/sessions/${sessionId}`);
+    if (session.point_count >= expected) return session;
+    if (Date.now() > deadline) throw new Error(`session ${sessionId} did not receive the point in time`);
+    await new Promise((resolve) => setTimeout(resolve, POLL_MS));
+  }
+}
+
+export class Procedure {
+  /**
+   * stages: [{label, session: {name, kind, artefact}, count, instruction(i, count) -> text,
+   *           scenario (emulator plan body) | poses (emulator poses), reference: bool}]
+   */
+  constructor(container, stages, { title, onDone, onAbort }) {
+    this.container = container;
+    this.stages = stages;
+    this.title = title;
+    this.onDone = onDone;
+    this.onAbort = onAbort;
+    this.index = 0;
+    this.sessionIds = [];
+    this.session = null;
+    this.plan = null;
+    this.chain = Promise.resolve();
+    this.stopListening = stream.on("trigger", (message) => {
+      if (this.session && message.session_id === this.session.id) this.refresh().catch(() => {});
+    });
+  }
+
+  get total() {
+    return this.stages.reduce((sum, stage) => sum + stage.count, 0);
+  }
+
+  get doneBefore() {
+    return this.stages.slice(0, this.index).reduce((sum, stage) => sum + stage.count, 0);
+  }
+
+  async start() {
+    await this.openStage();
+  }
+
+  async openStage() {
+    const stage = this.stages[this.index];
+    this.session = await post("v1/sessions", stage.session);
+    this.sessionIds.push(this.session.id);
+    this.plan = null;
+    if (isEmulator()) {
+      if (stage.scenario) this.plan = (await post("v1/emulator/scenario", stage.scenario)).poses.map((p) => p.q_deg);
+      else if (stage.poses) this.plan = stage.poses;
+    }
+    this.render();
+  }
+
+  /** Re-read the session and move on when its stage is full; one at a time, in order. */
+  refresh() {
+    const run = this.chain.then(() => this.advance());
+    this.chain = run.catch(() => {});
+    return run;
+  }
+
+  async advance() {
+    if (!this.session) return;
+    this.session = await get(`v1/sessions/${this.session.id}`);
+    const stage = this.stages[this.index];
+    if (this.session.point_count >= stage.count) {
+      await post(`v1/sessions/${this.session.id}/close`);
+      this.index += 1;
+      if (this.index >= this.stages.length) {
+        this.finish();
+        return;
+      }
+      await this.openStage();
+      return;
+    }
+    this.render();
+  }
+
+  finish() {
+    this.stopListening();
+    this.session = null;
+    clear(this.container, h("p", { className: "guide-step", id: "guide-step", role: "status" }, "All points captured. Computing…"));
+    this.onDone(this.sessionIds);
+  }
+
+  abort() {
+    this.stopListening();
+    if (this.session) post(`v1/sessions/${this.session.id}/close`).catch(() => {});
+    this.session = null;
+    this.onAbort?.();
+  }
+
+  referenceInputs() {
+    return ["x", "y", "z"].map((axis) => field(`Reference ${axis} (mm)`, { type: "number", step: "any", id: `ref-${axis}` }));
+  }
+
+  async capture(referenceMm) {
+    const body = referenceMm ? { reference_mm: referenceMm } : undefined;
+    await post(`v1/sessions/${this.session.id}/points`, body);
+    await this.refresh();
+  }
+
+  /** Emulated arm: move to the next planned pose and record it, as a technician would. */
+  async emulatedStep() {
+    const stage = this.stages[this.index];
+    const q = this.plan[this.session.point_count];
+    const expected = this.session.point_count + 1;
+    const arrived = stream.nextPointAt(q);
+    await post("v1/emulator/pose", { q_deg: q });
+    if (stage.reference) {
+      await arrived;
+      const truth = await get("v1/emulator/truth");
+      const point = await post(`v1/sessions/${this.session.id}/points`, { reference_mm: [truth.x_mm, truth.y_mm, truth.z_mm] });
+      const spread = Math.max(...point.q_deg.map((v, i) => Math.abs(((v - q[i] + 540) % 360) - 180)));
+      if (spread > 1e-3) {
+        await del(`v1/sessions/${this.session.id}/points/${point.id}`);
+        throw new Error("the captured point was not at the planned pose; press again");
+      }
+    } else {
+      arrived.catch(() => {});
+      await post("v1/emulator/trigger");
+      await waitForCount(this.session.id, expected);
+    }
+    await this.refresh();
+  }
+
+  async emulatedRun() {
+    this.running = true;
+    try {
+      while (this.session && this.running) await this.emulatedStep();
+    } finally {
+      this.running = false;
+    }
+  }
+
+  async undo() {
+    const { points } = await get(`v1/sessions/${this.session.id}/points`);
+    if (!points.length) return;
+    await del(`v1/sessions/${this.session.id}/points/${points[points.length - 1].id}`);
+    await this.refresh();
+  }
+
+  render() {
+    const stage = this.stages[this.index];
+    const n = this.session.point_count;
+    const overall = this.doneBefore + n;
+    const buttons = [];
+    const refs = stage.reference ? this.referenceInputs() : [];
+    const capture = h("button", { type: "button", id: "guide-capture", className: "primary" }, stage.reference ? "Capture with this reference" : "Capture the current pose");
+    capture.addEventListener("click", () => busy(capture, () => {
+      const reference = refs.length ? refs.map((f) => Number(f.input.value)) : undefined;
+      if (reference && refs.some((f) => f.input.value === "")) throw new Error("enter the reference x, y and z in mm");
+      return this.capture(reference);
+    }));
+    buttons.push(capture);
+    if (this.plan) {
+      const step = h("button", { type: "button", id: "guide-emulate-step" }, "Emulator: next pose");
+      step.addEventListener("click", () => busy(step, () => this.emulatedStep()));
+      const all = h("button", { type: "button", id: "guide-emulate-all" }, "Emulator: all remaining poses");
+      all.addEventListener("click", () => busy(all, () => this.emulatedRun()));
+      buttons.push(step, all);
+    }
+    const undo = h("button", { type: "button", id: "guide-undo", disabled: n === 0 }, "Delete the last point");
+    undo.addEventListener("click", () => busy(undo, () => this.undo()));
+    const abort = h("button", { type: "button", id: "guide-abort", className: "danger" }, "Abort");
+    abort.addEventListener("click", () => this.abort());
+    buttons.push(undo, abort);
+    clear(
+      this.container,
+      h("h3", {}, this.title),
+      h("p", { className: "stage" }, `Stage ${this.index + 1} of ${this.stages.length}: ${stage.label} — session ${this.session.id}`),
+      h("p", { className: "guide-step", id: "guide-step", role: "status", "aria-live": "polite" }, stage.instruction(n, stage.count)),
+      h("p", { id: "guide-count" }, `Point ${Math.min(n + 1, stage.count)} of ${stage.count} in this stage; ${overall} of ${this.total} captured in all.`),
+      h("label", { for: "guide-progress" }, "Progress"),
+      h("progress", { id: "guide-progress", max: this.total, value: overall }, `${overall} of ${this.total}`),
+      h("p", { className: "hint" }, "Press the probe button on the arm to record a point (it goes to this open session), or use the buttons below."),
+      refs.length ? h("div", { className: "inline" }, refs.map((f) => f.row)) : null,
+      h("div", { className: "actions" }, buttons),
+      this.plan ? h("p", { className: "hint" }, "Emulated arm: the daemon planned these poses on the arm's true geometry; each press moves the arm and records the point.") : null,
+    );
+  }
+}

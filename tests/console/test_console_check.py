@@ -1,0 +1,80 @@
+"""The guided SPAT in a real browser against a real daemon on the emulated arm: the page
+leads through every articulation, and the figures it shows are the API's."""
+
+from __future__ import annotations
+
+import httpx
+from browser import Page
+from shown import mm
+
+MPE_MM = 0.020
+
+
+def test_status_and_sessions_screens(page: Page, http: httpx.Client) -> None:
+    page.open("#status")
+    page.wait(lambda d: page.text("#st-state").startswith("connected"))
+    page.wait(lambda d: page.text("#pt-x").endswith(" mm"))
+    page.wait(lambda d: page.text("#st-rate").endswith(" Hz"))
+    device = http.get("/v1/device").json()
+    assert page.text("#st-firmware") == device["firmware"]
+    assert page.text("#st-active") == str(device["active_parameter_set_id"])
+    page.click("#emu-trigger")
+    page.wait(lambda d: "Probe trigger" in page.text("#events"))
+    page.screenshot("status")
+
+    page.click("#tab-sessions")
+    page.fill("#ns-name", "browser session")
+    page.choose("#ns-kind", "free")
+    page.click("#ns-create")
+    page.visible("#session-title")
+    session_id = int(page.text("#session-title").split()[1].rstrip(":"))
+    page.click("#capture-now")
+    page.wait(lambda d: len(d.find_elements("css selector", "#points-table tbody tr")) == 1)
+    page.click("#capture-now")
+    page.wait(lambda d: len(d.find_elements("css selector", "#points-table tbody tr")) == 2)
+    points = http.get(f"/v1/sessions/{session_id}/points").json()["points"]
+    first = page.find(f'#points-table tr[data-point-id="{points[0]["id"]}"]')
+    assert mm(points[0]["x_mm"]) in first.text
+    page.screenshot("sessions")
+    first.find_element("css selector", "button").click()
+    page.click("#confirm-ok")
+    page.wait(lambda d: len(d.find_elements("css selector", "#points-table tbody tr")) == 1)
+    remaining = http.get(f"/v1/sessions/{session_id}/points").json()["points"]
+    assert [p["id"] for p in remaining] == [points[1]["id"]]
+    page.click("#close-session")
+    page.wait(lambda d: http.get(f"/v1/sessions/{session_id}").json()["closed"])
+
+
+def test_guided_spat_shows_the_api_figures_against_the_mpe(page: Page, http: httpx.Client) -> None:
+    page.open("#check")
+    page.choose("#check-test", "spat")
+    page.fill("#check-mpe-input", str(MPE_MM))
+    page.fill("#check-count", "8")
+    page.click("#check-start")
+    page.wait(lambda d: "Point 1 of 8" in page.text("#guide-step"))
+    page.click("#guide-emulate-step")
+    page.wait(lambda d: "Point 2 of 8" in page.text("#guide-step"))
+    page.screenshot("field-check-guide")
+    page.click("#guide-emulate-all")
+    page.visible("#check-report")
+    page.check()
+
+    record = http.get("/v1/verifications").json()["verifications"][-1]
+    result = record["result"]
+    assert record["kind"] == "spat" and result["count"] == 8
+    assert page.text("#check-id").startswith(f"{record['id']},")
+    passes = []
+    for axis in "xyz":
+        span = result["range_mm"][axis] if "range_mm" in result else 2 * result["half_range_mm"][axis]
+        assert page.text(f"#fig-range-{axis}") == mm(span)
+        assert page.text(f"#fig-half-{axis}") == mm(result["half_range_mm"][axis])
+        assert page.text(f"#fig-2sigma-{axis}") == mm(result["two_sigma_mm"][axis])
+        passes.append(span <= MPE_MM)
+        assert page.text(f"#verdict-{axis}") == ("PASS" if passes[-1] else "FAIL")
+    assert page.text("#fig-max-radial") == mm(result["max_radial_mm"])
+    assert page.text("#fig-2dmax") == mm(result.get("two_delta_max_mm", 2 * result["max_radial_mm"]))
+    expected = result.get("pass", all(passes))
+    assert page.text("#verdict-overall") == ("PASS" if expected else "FAIL")
+    assert not expected, "the uncalibrated emulated arm is millimetres out: the SPAT must fail"
+    assert page.text("#check-mpe") == mm(MPE_MM)
+    page.screenshot("field-check-report", full_page=True)
