@@ -88,9 +88,18 @@ class Page:
         self.check()
 
     def wait(self, condition: Callable[[Any], Any], timeout: float = WAIT_S) -> Any:
+        from selenium.common.exceptions import StaleElementReferenceException
         from selenium.webdriver.support.ui import WebDriverWait
 
-        return WebDriverWait(self.driver, timeout, poll_frequency=0.05).until(condition)
+        # The page re-renders its guide after every point: an element found a moment ago
+        # may be gone by the time it is read, which means "not yet", not a failure.
+        wait = WebDriverWait(
+            self.driver,
+            timeout,
+            poll_frequency=0.05,
+            ignored_exceptions=(StaleElementReferenceException,),
+        )
+        return wait.until(condition)
 
     def find(self, css: str) -> Any:
         from selenium.webdriver.common.by import By

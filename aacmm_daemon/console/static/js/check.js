@@ -5,9 +5,9 @@
 import { get, post } from "./api.js";
 import { clear, field, h, select, table, verdict } from "./dom.js";
 import { mm, time } from "./format.js";
-import { figures } from "./figures.js";
+import { figures, mainFigure } from "./figures.js";
 import { Procedure } from "./guide.js";
-import { daemon } from "./state.js";
+import { daemon, onDevice } from "./state.js";
 import { busy, toast } from "./ui.js";
 
 const TESTS = {
@@ -126,9 +126,9 @@ export const checkScreen = {
         const show = h("button", { type: "button", className: "small", "aria-label": `Show verification ${v.id}` }, "Show");
         show.addEventListener("click", () => clear(result, report(v, null)));
         const pass = typeof v.result.pass === "boolean" ? v.result.pass : null;
-        return h("tr", {}, h("td", {}, v.id), h("td", {}, v.result.test), h("td", {}, v.session_ids.join(", ")), h("td", {}, String(v.parameter_set_id)), h("td", {}, time(v.created)), h("td", {}, verdict(pass)), h("td", {}, show));
+        return h("tr", {}, h("td", {}, v.id), h("td", {}, v.result.test), h("td", {}, v.session_ids.join(", ")), h("td", {}, String(v.parameter_set_id)), h("td", {}, time(v.created)), h("td", {}, mainFigure(v.result)), h("td", {}, verdict(pass)), h("td", {}, show));
       });
-      clear(history, rows.length ? table(["Id", "Test", "Sessions", "Parameter set", "When", "Result", ""], rows, { id: "history-table" }) : h("p", { className: "hint" }, "No verification yet."));
+      clear(history, rows.length ? table(["Id", "Test", "Sessions", "Parameter set", "When", "Main figure", "Result", ""], rows, { id: "history-table" }) : h("p", { className: "hint" }, "No verification yet."));
     };
     setup.addEventListener("submit", (event) => {
       event.preventDefault();
@@ -169,8 +169,11 @@ export const checkScreen = {
     });
     section.append(h("h2", { className: "screen-title" }, "Field check"), setup, guide, result,
       h("article", { className: "card wide no-print" }, h("h3", {}, "Verification history (newest first)"), history));
+    onDevice(() => this.paint?.());
     this.refreshHistory = refreshHistory;
-    this.paint = paint;
+    this.paint = () => {
+      seed.row.hidden = daemon.device?.mode !== "emulator";
+    };
   },
   shown() {
     this.paint?.();

@@ -107,3 +107,17 @@ export function figures(result, mpe) {
   }
   return { pass, source, notes, body, mpe: limit };
 }
+
+/** The one figure a history line shows for a test. */
+export function mainFigure(result) {
+  switch (result.test) {
+    case "spat":
+      return `2δmax ${mm(result.two_delta_max_mm ?? 2 * result.max_radial_mm)}`;
+    case "sphere":
+      return `P_Form ${mm(result.p_form_mm)}`;
+    case "articulated_location":
+      return `L_Dia ${mm(result.l_dia_mm)}`;
+    default:
+      return `E_Uni ${mm(result.max_abs_error_mm)}`;
+  }
+}

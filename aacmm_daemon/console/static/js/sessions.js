@@ -140,7 +140,7 @@ export const sessionsScreen = {
         const artefact = readArtefact(body.kind);
         if (artefact) body.artefact = artefact;
         const session = await post("v1/sessions", body);
-        toast(`Session ${session.id} created; it is open.`);
+        toast(`Session ${session.id} created; it is open.`, "info");
         await refresh();
         reloadDetail = await openSession(detail, session.id, refresh);
       });

@@ -15,9 +15,12 @@ export function confirmAction(text, okLabel = "Confirm") {
 }
 
 let toastTimer = null;
-export function toast(message) {
+/** A short message at the bottom of the page: "error" (red, an alert) or "info" (neutral). */
+export function toast(message, kind = "error") {
   const el = byId("toast");
   el.textContent = message;
+  el.className = `toast ${kind}`;
+  el.setAttribute("role", kind === "error" ? "alert" : "status");
   el.hidden = false;
   clearTimeout(toastTimer);
   toastTimer = setTimeout(() => {

@@ -1,0 +1,63 @@
+"""The guided on-site calibration in a real browser against a real daemon on the emulated arm:
+four cones and two bar placements touched through the page, the report's figures equal to the
+API's, activation with confirmation, then a roll back from the history."""
+
+from __future__ import annotations
+
+import httpx
+from browser import Page
+from shown import mm, number
+
+AXES = ("x", "y", "z", "distance")
+
+
+def quantity(value: float, unit: str) -> str:
+    text = number(value, 6)
+    return f"{text}°" if unit == "deg" else f"{text} mm"
+
+
+def test_guided_onsite_calibration_activate_and_roll_back(page: Page, http: httpx.Client) -> None:
+    nominal_id = http.get("/v1/parameters/active").json()["id"]
+    page.open("#calibration")
+    page.choose("#calib-procedure", "artefact")
+    page.fill("#calib-articulations", "10")
+    page.fill("#calib-touches", "4")
+    page.click("#calib-start")
+    page.wait(lambda d: "Articulation 1 of 10" in page.text("#guide-step"))
+    assert "cone A" in page.text("#guide-step")
+    page.screenshot("calibration-guide")
+    page.click("#guide-emulate-all")
+    page.wait(lambda d: "FIRST end" in page.text("#guide-step"))
+    page.screenshot("calibration-guide-bar")
+    page.visible("#calib-report")
+    page.check()
+
+    report = http.get("/v1/calibrations").json()["calibrations"][-1]
+    assert len(report["session_ids"]) == 6
+    assert page.text("#calib-candidate") == str(report["parameter_set_id"])
+    assert page.text("#calib-rank").startswith(f"{report['rank']} of {report['parameter_count']}")
+    for when in ("before", "after"):
+        for axis in AXES:
+            figures = report["residuals"][when][axis]
+            assert page.text(f"#res-{when}-rms-{axis}") == mm(figures["rms_mm"])
+            assert page.text(f"#res-{when}-max-{axis}") == mm(figures["max_mm"])
+    assert report["residuals"]["after"]["distance"]["rms_mm"] < 1e-3
+    for row in report["table"]:
+        assert page.text(f"#param-change-{row['name']}") == quantity(row["change"], row["unit"])
+        if row["uncertainty"] is not None:
+            assert page.text(f"#param-unc-{row['name']}") == "± " + quantity(
+                row["uncertainty"], row["unit"]
+            )
+    page.screenshot("calibration-report", full_page=True)
+
+    page.click("#calib-activate")
+    page.visible("#confirm-ok")
+    page.click("#confirm-ok")
+    page.wait(lambda d: page.text("#calib-activate") == "This set is active")
+    assert http.get("/v1/parameters/active").json()["id"] == report["parameter_set_id"]
+    page.wait(lambda d: "● active" in page.find(f'#param-history-table tr[data-set="{report["parameter_set_id"]}"]').text)
+
+    page.click(f"#param-activate-{nominal_id}")
+    page.click("#confirm-ok")
+    page.wait(lambda d: "● active" in page.find(f'#param-history-table tr[data-set="{nominal_id}"]').text)
+    assert http.get("/v1/parameters/active").json()["id"] == nominal_id
