@@ -81,6 +81,8 @@ class Page:
     base_url: str
     requests: list[str] = field(default_factory=list)
     console: list[dict[str, Any]] = field(default_factory=list)
+    expected_statuses: set[int] = field(default_factory=set)
+    """HTTP statuses a test provokes on purpose; Chromium logs each as a network error."""
 
     def open(self, fragment: str = "") -> None:
         self.driver.get(f"{self.base_url}/{fragment}")
@@ -149,7 +151,13 @@ class Page:
                 assert parts.netloc == own, f"the console requested another host: {url}"
         for entry in self.driver.get_log("browser"):
             self.console.append(entry)
-            assert entry["level"] not in ("SEVERE", "ERROR"), f"console error: {entry}"
+            if entry["level"] in ("SEVERE", "ERROR"):
+                assert self._expected(entry), f"console error: {entry}"
+
+    def _expected(self, entry: dict[str, Any]) -> bool:
+        return entry.get("source") == "network" and any(
+            f"status of {status} " in entry["message"] for status in self.expected_statuses
+        )
 
     def screenshot(self, name: str, full_page: bool = False) -> Path:
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)

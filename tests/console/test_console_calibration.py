@@ -61,3 +61,26 @@ def test_guided_onsite_calibration_activate_and_roll_back(page: Page, http: http
     page.click("#confirm-ok")
     page.wait(lambda d: "● active" in page.find(f'#param-history-table tr[data-set="{nominal_id}"]').text)
     assert http.get("/v1/parameters/active").json()["id"] == nominal_id
+
+
+def test_guided_reference_point_calibration(page: Page, http: httpx.Client) -> None:
+    page.open("#calibration")
+    page.choose("#calib-procedure", "reference")
+    page.fill("#calib-poses", "20")
+    page.fill("#calib-validation", "8")
+    page.click("#calib-start")
+    page.wait(lambda d: "Pose 1 of 20" in page.text("#guide-step"))
+    assert page.find("#ref-x").is_displayed()
+    page.click("#guide-emulate-all")
+    page.visible("#calib-report")
+    page.check()
+
+    report = http.get("/v1/calibrations").json()["calibrations"][-1]
+    assert report["validation_session_ids"] and report["validation"]["poses"] == 8
+    for when in ("before", "after"):
+        for axis in AXES:
+            figures = report["validation"][when][axis]
+            assert page.text(f"#val-{when}-rms-{axis}") == mm(figures["rms_mm"])
+    assert report["validation"]["after"]["distance"]["rms_mm"] < 2e-3
+    references = http.get(f"/v1/sessions/{report['session_id']}/points").json()["points"]
+    assert len(references) == 20 and all(p["reference_mm"] for p in references)

@@ -44,7 +44,7 @@ function scale(values, log) {
  * {name, className, values[]} (e.g. before, after), values in `unit`.
  */
 export function groupedBars({ title, groups, series, unit = "mm", log = true }) {
-  const width = 560;
+  const width = 640;
   const height = 260;
   const left = 70;
   const bottom = 40;
@@ -87,7 +87,7 @@ export function groupedBars({ title, groups, series, unit = "mm", log = true }) 
   });
   const legend = s("g", { class: "legend" });
   series.forEach((serie, k) => {
-    const lx = width - 200 + k * 95;
+    const lx = width - 150 + k * 75;
     legend.append(
       s("rect", { x: lx, y: 6, width: 12, height: 12, class: `bar ${serie.className}` }),
       s("text", { x: lx + 16, y: 17, class: "tick" }, serie.name),

@@ -42,7 +42,7 @@ function warnings(report) {
   const items = (report.warnings || []).map((w) =>
     h("li", { className: "warning", dataset: { code: w.code } }, h("strong", {}, w.code.replaceAll("_", " ")), ": ", w.message));
   const fixed = (report.dependencies || []).map((d) =>
-    h("li", {}, `${d.fixed ?? d.parameters.join(", ")} held: ${d.relation}${d.reason ? ` (${d.reason})` : ""}`));
+    h("li", {}, `${d.fixed ?? d.parameters.join(", ")} held: ${d.reason && !d.relation.includes(d.reason) ? `${d.reason}: ` : ""}${d.relation}`));
   const structure = (report.structure?.summary || []).map((line) => h("li", {}, line));
   return [
     h("h4", {}, "Warnings"),
