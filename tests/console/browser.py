@@ -26,9 +26,8 @@ CHROMEDRIVER = "/usr/bin/chromedriver"
 WAIT_S = 60.0
 """Generous: two busy cores, and a whole procedure may sit behind one wait."""
 LOCAL_SCHEMES = {"data", "blob", "about", "chrome", "devtools"}
-SCREENSHOTS = Path(
-    os.environ.get("AACMM_SCREENSHOT_DIR", Path(__file__).resolve().parents[2] / "build/screenshots")
-)
+DEFAULT_SCREENSHOTS = Path(__file__).resolve().parents[2] / "build" / "screenshots"
+SCREENSHOTS = Path(os.environ.get("AACMM_SCREENSHOT_DIR", DEFAULT_SCREENSHOTS))
 
 
 def _missing() -> str | None:

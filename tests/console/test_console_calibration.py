@@ -16,6 +16,10 @@ def quantity(value: float, unit: str) -> str:
     return f"{text}°" if unit == "deg" else f"{text} mm"
 
 
+def history_row(page: Page, parameter_set_id: int) -> str:
+    return page.text(f'#param-history-table tr[data-set="{parameter_set_id}"]')
+
+
 def test_guided_onsite_calibration_activate_and_roll_back(page: Page, http: httpx.Client) -> None:
     nominal_id = http.get("/v1/parameters/active").json()["id"]
     page.open("#calibration")
@@ -55,11 +59,11 @@ def test_guided_onsite_calibration_activate_and_roll_back(page: Page, http: http
     page.click("#confirm-ok")
     page.wait(lambda d: page.text("#calib-activate") == "This set is active")
     assert http.get("/v1/parameters/active").json()["id"] == report["parameter_set_id"]
-    page.wait(lambda d: "● active" in page.find(f'#param-history-table tr[data-set="{report["parameter_set_id"]}"]').text)
+    page.wait(lambda d: "● active" in history_row(page, report["parameter_set_id"]))
 
     page.click(f"#param-activate-{nominal_id}")
     page.click("#confirm-ok")
-    page.wait(lambda d: "● active" in page.find(f'#param-history-table tr[data-set="{nominal_id}"]').text)
+    page.wait(lambda d: "● active" in history_row(page, nominal_id))
     assert http.get("/v1/parameters/active").json()["id"] == nominal_id
 
 

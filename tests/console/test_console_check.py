@@ -65,14 +65,16 @@ def test_guided_spat_shows_the_api_figures_against_the_mpe(page: Page, http: htt
     assert page.text("#check-id").startswith(f"{record['id']},")
     passes = []
     for axis in "xyz":
-        span = result["range_mm"][axis] if "range_mm" in result else 2 * result["half_range_mm"][axis]
+        half = result["half_range_mm"][axis]
+        span = result["range_mm"][axis] if "range_mm" in result else 2 * half
         assert page.text(f"#fig-range-{axis}") == mm(span)
         assert page.text(f"#fig-half-{axis}") == mm(result["half_range_mm"][axis])
         assert page.text(f"#fig-2sigma-{axis}") == mm(result["two_sigma_mm"][axis])
         passes.append(span <= MPE_MM)
         assert page.text(f"#verdict-{axis}") == ("PASS" if passes[-1] else "FAIL")
     assert page.text("#fig-max-radial") == mm(result["max_radial_mm"])
-    assert page.text("#fig-2dmax") == mm(result.get("two_delta_max_mm", 2 * result["max_radial_mm"]))
+    two_delta = result.get("two_delta_max_mm", 2 * result["max_radial_mm"])
+    assert page.text("#fig-2dmax") == mm(two_delta)
     expected = result.get("pass", all(passes))
     assert page.text("#verdict-overall") == ("PASS" if expected else "FAIL")
     assert not expected, "the uncalibrated emulated arm is millimetres out: the SPAT must fail"

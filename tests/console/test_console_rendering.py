@@ -57,8 +57,10 @@ def test_a_report_with_warnings_outliers_and_predicted_error(page: Page) -> None
         "predicted_error_mm": {"rms": 0.0123, "max": 0.0456},
         "warnings": [{"code": "weak_identifiability", "message": "add poses with joint 5 turned"}],
         "points": [
-            {"index": 0, "session_id": 1, "point_id": 11, "residual_mm": [0.001, 0, 0], "weight": 1, "outlier": False},
-            {"index": 1, "session_id": 1, "point_id": 12, "residual_mm": [0.3, 0.4, 0], "weight": 0, "outlier": True},
+            {"index": 0, "session_id": 1, "point_id": 11, "residual_mm": [0.001, 0, 0],
+             "weight": 1, "outlier": False},
+            {"index": 1, "session_id": 1, "point_id": 12, "residual_mm": [0.3, 0.4, 0],
+             "weight": 0, "outlier": True},
         ],
     }  # fmt: skip
     text = run(page, "report", report)

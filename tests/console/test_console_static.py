@@ -36,7 +36,8 @@ def test_assets_are_cached_for_good_and_revalidated(http: httpx.Client) -> None:
         assert response.status_code == 200, name
         assert response.headers["content-type"].startswith(kind)
         assert "immutable" in response.headers["cache-control"]
-        again = http.get(f"/{assets.base}/{name}", headers={"If-None-Match": response.headers["etag"]})
+        tag = {"If-None-Match": response.headers["etag"]}
+        again = http.get(f"/{assets.base}/{name}", headers=tag)
         assert again.status_code == 304 and not again.content
     page = http.get("/")
     assert http.get("/", headers={"If-None-Match": page.headers["etag"]}).status_code == 304
@@ -44,7 +45,11 @@ def test_assets_are_cached_for_good_and_revalidated(http: httpx.Client) -> None:
 
 def test_unknown_files_and_old_builds_are_problems(http: httpx.Client) -> None:
     assets = ConsoleAssets()
-    for path in (f"/{assets.base}/nope.js", "/console/000000000000/js/app.js", f"/{assets.base}/js/%2e%2e/console.css"):
+    for path in (
+        f"/{assets.base}/nope.js",
+        "/console/000000000000/js/app.js",
+        f"/{assets.base}/js/%2e%2e/console.css",
+    ):
         response = http.get(path)
         assert response.status_code == 404, path
         assert response.headers["content-type"] == "application/problem+json"
