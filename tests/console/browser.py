@@ -84,6 +84,8 @@ class Page:
     """HTTP statuses a test provokes on purpose; Chromium logs each as a network error."""
 
     def open(self, fragment: str = "") -> None:
+        """A fresh page: a change of fragment alone would keep the old document."""
+        self.driver.get("about:blank")
         self.driver.get(f"{self.base_url}/{fragment}")
         self.wait(lambda d: d.execute_script("return document.body.dataset.ready") == "true")
         self.check()
@@ -158,7 +160,8 @@ class Page:
             f"status of {status} " in entry["message"] for status in self.expected_statuses
         )
 
-    def screenshot(self, name: str, full_page: bool = False) -> Path:
+    def screenshot(self, name: str, full_page: bool = False, top: str | None = None) -> Path:
+        """A PNG of the viewport (scrolled so that `top` starts it), or of the whole page."""
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
         path = SCREENSHOTS / f"{name}.png"
         if full_page:
@@ -167,6 +170,10 @@ class Page:
             )
             path.write_bytes(base64.b64decode(shot["data"]))
         else:
+            if top is None:
+                self.driver.execute_script("window.scrollTo(0, 0)")
+            else:
+                self.driver.execute_script("arguments[0].scrollIntoView()", self.find(top))
             self.driver.save_screenshot(str(path))
         return path
 

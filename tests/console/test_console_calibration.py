@@ -27,11 +27,11 @@ def test_guided_onsite_calibration_activate_and_roll_back(page: Page, http: http
     page.fill("#calib-articulations", "10")
     page.fill("#calib-touches", "4")
     page.click("#calib-start")
-    page.wait(lambda d: "Articulation 1 of 10" in page.text("#guide-step"))
-    assert "cone A" in page.text("#guide-step")
+    page.wait(lambda d: "Articulation 1 of 10" in page.text("#calib-guide-step"))
+    assert "cone A" in page.text("#calib-guide-step")
     page.screenshot("calibration-guide")
-    page.click("#guide-emulate-all")
-    page.wait(lambda d: "FIRST end" in page.text("#guide-step"))
+    page.click("#calib-guide-emulate-all")
+    page.wait(lambda d: "FIRST end" in page.text("#calib-guide-step"))
     page.screenshot("calibration-guide-bar")
     page.visible("#calib-report")
     page.check()
@@ -52,7 +52,8 @@ def test_guided_onsite_calibration_activate_and_roll_back(page: Page, http: http
             assert page.text(f"#param-unc-{row['name']}") == "± " + quantity(
                 row["uncertainty"], row["unit"]
             )
-    page.screenshot("calibration-report", full_page=True)
+    page.screenshot("calibration-report", top=".residuals")
+    page.screenshot("calibration-report-full", full_page=True)
 
     page.click("#calib-activate")
     page.visible("#confirm-ok")
@@ -60,6 +61,20 @@ def test_guided_onsite_calibration_activate_and_roll_back(page: Page, http: http
     page.wait(lambda d: page.text("#calib-activate") == "This set is active")
     assert http.get("/v1/parameters/active").json()["id"] == report["parameter_set_id"]
     page.wait(lambda d: "● active" in history_row(page, report["parameter_set_id"]))
+
+    page.click("#tab-check")  # the field check after the calibration passes
+    page.choose("#check-test", "spat")
+    page.fill("#check-mpe-input", "0.020")
+    page.click("#check-start")
+    page.click("#check-guide-emulate-all")
+    page.visible("#check-report")
+    spat = http.get("/v1/verifications").json()["verifications"][-1]
+    assert spat["parameter_set_id"] == report["parameter_set_id"]
+    assert page.text("#verdict-overall") == "PASS"
+    assert page.text("#fig-max-radial") == mm(spat["result"]["max_radial_mm"])
+    page.screenshot("field-check-after-calibration", top="#check-report")
+
+    page.click("#tab-calibration")
 
     page.click(f"#param-activate-{nominal_id}")
     page.click("#confirm-ok")
@@ -73,9 +88,9 @@ def test_guided_reference_point_calibration(page: Page, http: httpx.Client) -> N
     page.fill("#calib-poses", "20")
     page.fill("#calib-validation", "8")
     page.click("#calib-start")
-    page.wait(lambda d: "Pose 1 of 20" in page.text("#guide-step"))
-    assert page.find("#ref-x").is_displayed()
-    page.click("#guide-emulate-all")
+    page.wait(lambda d: "Pose 1 of 20" in page.text("#calib-guide-step"))
+    assert page.find("#calib-guide-ref-x").is_displayed()
+    page.click("#calib-guide-emulate-all")
     page.visible("#calib-report")
     page.check()
 

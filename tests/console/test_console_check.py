@@ -21,6 +21,11 @@ def test_status_and_sessions_screens(page: Page, http: httpx.Client) -> None:
     page.click("#emu-trigger")
     page.wait(lambda d: "Probe trigger" in page.text("#events"))
     page.screenshot("status")
+    page.driver.set_window_size(800, 1280)  # a tablet, upright
+    try:
+        page.screenshot("status-tablet")
+    finally:
+        page.driver.set_window_size(1280, 800)
 
     page.click("#tab-sessions")
     page.fill("#ns-name", "browser session")
@@ -45,17 +50,33 @@ def test_status_and_sessions_screens(page: Page, http: httpx.Client) -> None:
     page.wait(lambda d: http.get(f"/v1/sessions/{session_id}").json()["closed"])
 
 
+def test_the_screens_are_reached_with_the_keyboard(page: Page) -> None:
+    from selenium.webdriver.common.keys import Keys
+
+    page.open("#status")
+    body = page.find("body")
+    body.send_keys(Keys.TAB)  # the first stop is the first screen's tab
+    for expected in ("tab-status", "tab-sessions", "tab-check"):
+        page.wait(lambda d, e=expected: d.switch_to.active_element.get_attribute("id") == e)
+        if expected != "tab-check":
+            page.driver.switch_to.active_element.send_keys(Keys.TAB)
+    page.driver.switch_to.active_element.send_keys(Keys.ENTER)
+    page.visible("#check-start")
+    assert page.find("#tab-check").get_attribute("aria-current") == "page"
+    assert page.text('label[for="check-mpe-input"]') == "MPE (mm)"
+
+
 def test_guided_spat_shows_the_api_figures_against_the_mpe(page: Page, http: httpx.Client) -> None:
     page.open("#check")
     page.choose("#check-test", "spat")
     page.fill("#check-mpe-input", str(MPE_MM))
     page.fill("#check-count", "8")
     page.click("#check-start")
-    page.wait(lambda d: "Point 1 of 8" in page.text("#guide-step"))
-    page.click("#guide-emulate-step")
-    page.wait(lambda d: "Point 2 of 8" in page.text("#guide-step"))
+    page.wait(lambda d: "Point 1 of 8" in page.text("#check-guide-step"))
+    page.click("#check-guide-emulate-step")
+    page.wait(lambda d: "Point 2 of 8" in page.text("#check-guide-step"))
     page.screenshot("field-check-guide")
-    page.click("#guide-emulate-all")
+    page.click("#check-guide-emulate-all")
     page.visible("#check-report")
     page.check()
 
@@ -79,4 +100,5 @@ def test_guided_spat_shows_the_api_figures_against_the_mpe(page: Page, http: htt
     assert page.text("#verdict-overall") == ("PASS" if expected else "FAIL")
     assert not expected, "the uncalibrated emulated arm is millimetres out: the SPAT must fail"
     assert page.text("#check-mpe") == mm(MPE_MM)
-    page.screenshot("field-check-report", full_page=True)
+    page.screenshot("field-check-report", top="#check-report")
+    page.screenshot("field-check-report-full", full_page=True)

@@ -42,7 +42,7 @@ function artefactStages(o) {
     session: { name: `bar placement ${i + 1}`, kind: "length_bar", artefact: { id: "bar", length_mm: o.length } },
     count: 2 * o.touches,
     instruction: (n, c) => n < c / 2
-      ? `Place the ${mm(o.length)} bar in placement ${i + 1}. Seat the probe in its FIRST end, a new articulation each time. Touch ${n + 1} of ${c / 2}.`
+      ? `Place the ${mm(o.length, 3)} bar in placement ${i + 1}. Seat the probe in its FIRST end, a new articulation each time. Touch ${n + 1} of ${c / 2}.`
       : `Now the SECOND end of the bar, placement ${i + 1}. Touch ${n + 1 - c / 2} of ${c / 2}.`,
     scenario: { kind: "length_bar", id: "bar", center_mm: BARS[i % BARS.length][0], direction: BARS[i % BARS.length][1], length_mm: o.length, touches: o.touches, seed: o.seed + 10 + i },
   }));

@@ -41,7 +41,7 @@ const TESTS = {
     countLabel: "Touches per end",
     mpeHint: "the arm's E_Uni specification (largest length error)",
     stages: (o) => [{
-      label: `bar ${o.id}, ${mm(o.length)}`,
+      label: `bar ${o.id}, ${mm(o.length, 3)}`,
       session: { name: `E_Uni ${o.id}`, kind: "length_bar", artefact: { id: o.id, length_mm: o.length } },
       count: 2 * o.count,
       instruction: (n, c) => n < c / 2

@@ -103,7 +103,7 @@ export function figures(result, mpe) {
     source = `Verdict by the daemon against its MPE of ${mm(limit)}.`;
   } else if (limit !== null) {
     pass = passes.every(Boolean);
-    source = `Verdict by the console: every figure above within the MPE of ${mm(limit)}.`;
+    source = `Verdict by the console: PASS only when every figure above is within the MPE of ${mm(limit)}.`;
   }
   return { pass, source, notes, body, mpe: limit };
 }

@@ -61,6 +61,11 @@ export class Procedure {
     });
   }
 
+  /** An element id of this guide: `<container id>-<name>`. */
+  id(name) {
+    return `${this.container.id}-${name}`;
+  }
+
   get total() {
     return this.stages.reduce((sum, stage) => sum + stage.count, 0);
   }
@@ -112,7 +117,7 @@ export class Procedure {
   finish() {
     this.stopListening();
     this.session = null;
-    clear(this.container, h("p", { className: "guide-step", id: "guide-step", role: "status" }, "All points captured. Computing…"));
+    clear(this.container, h("p", { className: "guide-step", id: this.id("step"), role: "status" }, "All points captured. Computing…"));
     this.onDone(this.sessionIds);
   }
 
@@ -124,7 +129,7 @@ export class Procedure {
   }
 
   referenceInputs() {
-    return ["x", "y", "z"].map((axis) => field(`Reference ${axis} (mm)`, { type: "number", step: "any", id: `ref-${axis}` }));
+    return ["x", "y", "z"].map((axis) => field(`Reference ${axis} (mm)`, { type: "number", step: "any", id: this.id(`ref-${axis}`) }));
   }
 
   async capture(referenceMm) {
@@ -179,7 +184,7 @@ export class Procedure {
     const overall = this.doneBefore + n;
     const buttons = [];
     const refs = stage.reference ? this.referenceInputs() : [];
-    const capture = h("button", { type: "button", id: "guide-capture", className: "primary" }, stage.reference ? "Capture with this reference" : "Capture the current pose");
+    const capture = h("button", { type: "button", id: this.id("capture"), className: "primary" }, stage.reference ? "Capture with this reference" : "Capture the current pose");
     capture.addEventListener("click", () => busy(capture, () => {
       const reference = refs.length ? refs.map((f) => Number(f.input.value)) : undefined;
       if (reference && refs.some((f) => f.input.value === "")) throw new Error("enter the reference x, y and z in mm");
@@ -187,25 +192,25 @@ export class Procedure {
     }));
     buttons.push(capture);
     if (this.plan) {
-      const step = h("button", { type: "button", id: "guide-emulate-step" }, "Emulator: next pose");
+      const step = h("button", { type: "button", id: this.id("emulate-step") }, "Emulator: next pose");
       step.addEventListener("click", () => busy(step, () => this.emulatedStep()));
-      const all = h("button", { type: "button", id: "guide-emulate-all" }, "Emulator: all remaining poses");
+      const all = h("button", { type: "button", id: this.id("emulate-all") }, "Emulator: all remaining poses");
       all.addEventListener("click", () => busy(all, () => this.emulatedRun()));
       buttons.push(step, all);
     }
-    const undo = h("button", { type: "button", id: "guide-undo", disabled: n === 0 }, "Delete the last point");
+    const undo = h("button", { type: "button", id: this.id("undo"), disabled: n === 0 }, "Delete the last point");
     undo.addEventListener("click", () => busy(undo, () => this.undo()));
-    const abort = h("button", { type: "button", id: "guide-abort", className: "danger" }, "Abort");
+    const abort = h("button", { type: "button", id: this.id("abort"), className: "danger" }, "Abort");
     abort.addEventListener("click", () => this.abort());
     buttons.push(undo, abort);
     clear(
       this.container,
       h("h3", {}, this.title),
       h("p", { className: "stage" }, `Stage ${this.index + 1} of ${this.stages.length}: ${stage.label} — session ${this.session.id}`),
-      h("p", { className: "guide-step", id: "guide-step", role: "status", "aria-live": "polite" }, stage.instruction(n, stage.count)),
-      h("p", { id: "guide-count" }, `Point ${Math.min(n + 1, stage.count)} of ${stage.count} in this stage; ${overall} of ${this.total} captured in all.`),
-      h("label", { for: "guide-progress" }, "Progress"),
-      h("progress", { id: "guide-progress", max: this.total, value: overall }, `${overall} of ${this.total}`),
+      h("p", { className: "guide-step", id: this.id("step"), role: "status", "aria-live": "polite" }, stage.instruction(n, stage.count)),
+      h("p", { id: this.id("count") }, `Point ${Math.min(n + 1, stage.count)} of ${stage.count} in this stage; ${overall} of ${this.total} captured in all.`),
+      h("label", { for: this.id("progress") }, "Progress"),
+      h("progress", { id: this.id("progress"), max: this.total, value: overall }, `${overall} of ${this.total}`),
       h("p", { className: "hint" }, "Press the probe button on the arm to record a point (it goes to this open session), or use the buttons below."),
       refs.length ? h("div", { className: "inline" }, refs.map((f) => f.row)) : null,
       h("div", { className: "actions" }, buttons),

@@ -27,6 +27,8 @@ export function artefactSummary(session) {
 }
 
 function artefactFields(kind) {
+  if (kind === "free") return [];
+  if (kind === "reference") return [field("Reference instrument (optional)", { id: "ns-artefact-id", value: "" })];
   const id = field("Artefact id", { id: "ns-artefact-id", value: kind === "length_bar" ? "bar-600" : kind.startsWith("s") || kind === "location" ? "S1" : "cone-A" });
   const rows = [id];
   if (kind === "length_bar") rows.push(field("Calibrated length (mm)", { id: "ns-length", type: "number", step: "any", value: "600", min: "0" }));
@@ -38,7 +40,11 @@ function artefactFields(kind) {
 }
 
 function readArtefact(kind) {
-  if (kind === "free" || kind === "reference") return undefined;
+  if (kind === "free") return undefined;
+  if (kind === "reference") {
+    const instrument = document.getElementById("ns-artefact-id").value.trim();
+    return instrument ? { id: instrument } : undefined;
+  }
   const artefact = { id: document.getElementById("ns-artefact-id").value.trim() };
   if (kind === "length_bar") artefact.length_mm = Number(document.getElementById("ns-length").value);
   if (kind === "sphere" || kind === "location") {
@@ -78,6 +84,7 @@ function pointsTable(session, points, reload) {
 
 async function openSession(panel, id, refreshList) {
   const reload = async () => {
+    await refreshList();
     const [session, list] = await Promise.all([get(`v1/sessions/${id}`), get(`v1/sessions/${id}/points`)]);
     const capture = h("button", { type: "button", id: "capture-now", disabled: session.closed }, "Capture the current pose");
     capture.addEventListener("click", () => busy(capture, async () => {
@@ -88,7 +95,6 @@ async function openSession(panel, id, refreshList) {
     close.addEventListener("click", () => busy(close, async () => {
       await post(`v1/sessions/${id}/close`);
       await reload();
-      await refreshList();
     }));
     const base = `v1/sessions/${id}/points`;
     clear(

@@ -133,9 +133,16 @@ export const statusScreen = {
       emulatorSlot,
     );
     let pending = null;
+    let lastPointAt = 0;
     stream.on("point", (point) => {
       pending = point;
+      lastPointAt = Date.now();
     });
+    setInterval(() => {
+      if (!stream.isOpen()) return;
+      const silent = (Date.now() - lastPointAt) / 1000;
+      streamState.textContent = silent < 1 ? "live" : `no point for ${Math.round(silent)} s`;
+    }, 1000);
     const paint = () => {
       if (pending) {
         renderPoint(pending);

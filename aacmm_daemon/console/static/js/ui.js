@@ -25,7 +25,7 @@ export function toast(message, kind = "error") {
   clearTimeout(toastTimer);
   toastTimer = setTimeout(() => {
     el.hidden = true;
-  }, 8000);
+  }, kind === "error" ? 10000 : 4000);
 }
 
 /** Run `action` with the button disabled; errors are shown, not thrown. */
