@@ -103,3 +103,7 @@ def test_guided_reference_point_calibration(page: Page, http: httpx.Client) -> N
     assert report["validation"]["after"]["distance"]["rms_mm"] < 2e-3
     references = http.get(f"/v1/sessions/{report['session_id']}/points").json()["points"]
     assert len(references) == 20 and all(p["reference_mm"] for p in references)
+    if "points" not in report:  # the console works the reference residuals out itself
+        bars = page.driver.find_elements("css selector", "#calib-points svg rect.bar")
+        assert len(bars) == 20
+        assert "Computed by the console" in page.text("#calib-points")

@@ -102,3 +102,13 @@ def test_guided_spat_shows_the_api_figures_against_the_mpe(page: Page, http: htt
     assert page.text("#check-mpe") == mm(MPE_MM)
     page.screenshot("field-check-report", top="#check-report")
     page.screenshot("field-check-report-full", full_page=True)
+
+    page.driver.execute_cdp_cmd("Emulation.setEmulatedMedia", {"media": "print"})
+    try:  # the printed report: no tabs, no buttons, no setup form
+        assert page.find("#check-report").is_displayed()
+        assert not page.find("header.top").is_displayed()
+        assert not page.find("#check-setup").is_displayed()
+        assert not page.find("#check-print").is_displayed()
+        page.screenshot("field-check-print", full_page=True)
+    finally:
+        page.driver.execute_cdp_cmd("Emulation.setEmulatedMedia", {"media": ""})

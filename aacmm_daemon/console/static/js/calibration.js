@@ -6,7 +6,7 @@ import { ApiError, get, post } from "./api.js";
 import { clear, field, h, select, table } from "./dom.js";
 import { mm, time } from "./format.js";
 import { Procedure, randomPoses } from "./guide.js";
-import { calibrationReport } from "./report.js";
+import { calibrationReport, referenceResiduals } from "./report.js";
 import { daemon, onDevice, refreshDevice } from "./state.js";
 import { busy, confirmAction, toast } from "./ui.js";
 
@@ -104,12 +104,13 @@ export const calibrationScreen = {
 
     const showReport = async (report) => {
       const active = await get("v1/parameters/active");
+      const computed = Array.isArray(report.points) ? null : await referenceResiduals(report, get);
       const activateButton = h("button", { type: "button", className: "primary", id: "calib-activate", disabled: active.id === report.parameter_set_id }, active.id === report.parameter_set_id ? "This set is active" : `Activate parameter set ${report.parameter_set_id}…`);
       activateButton.addEventListener("click", () => busy(activateButton, () => activate(report, async () => {
         await showReport(report);
         await refreshHistory();
       })));
-      clear(reportBox, calibrationReport(report, active), h("div", { className: "actions no-print" }, activateButton,
+      clear(reportBox, calibrationReport(report, active, computed), h("div", { className: "actions no-print" }, activateButton,
         h("button", { type: "button", onclick: () => window.print() }, "Print report")));
       reportBox.hidden = false;
     };

@@ -54,18 +54,40 @@ function warnings(report) {
   ];
 }
 
-function perPoint(report) {
-  if (!Array.isArray(report.points)) {
-    return h("p", { className: "hint", id: "calib-points" }, "Per-point residuals: this daemon does not report them.");
+/**
+ * Per-point residuals the console can work out itself when the daemon does not report them:
+ * a reference point's residual is its position recomputed with the candidate set minus its
+ * reference. Artefact observations need the fitted artefact, so they are left out.
+ */
+export async function referenceResiduals(report, get) {
+  const sessions = (report.observations || []).filter((o) => o.observation === "reference_points");
+  const points = [];
+  for (const { session_id: sessionId } of sessions) {
+    const list = await get(`v1/sessions/${sessionId}/points?parameters=${report.parameter_set_id}`);
+    for (const p of list.points) {
+      if (!p.reference_mm) continue;
+      const residual = [p.x_mm - p.reference_mm[0], p.y_mm - p.reference_mm[1], p.z_mm - p.reference_mm[2]];
+      points.push({ session_id: sessionId, point_id: p.id, residual_mm: residual, outlier: false });
+    }
   }
-  const points = report.points.map((p, i) => ({
+  return points;
+}
+
+function perPoint(report, computed) {
+  const reported = Array.isArray(report.points);
+  if (!reported && !computed?.length) {
+    return h("p", { className: "hint", id: "calib-points" }, "Per-point residuals: this daemon does not report them, and for artefact observations the console cannot work them out.");
+  }
+  const source = reported ? report.points : computed;
+  const points = source.map((p, i) => ({
     label: `#${i + 1}${p.point_id ? ` (point ${p.point_id})` : ""}`,
     value: Math.hypot(...p.residual_mm),
     outlier: Boolean(p.outlier),
   }));
-  const outliers = report.points.filter((p) => p.outlier);
+  const outliers = source.filter((p) => p.outlier);
   return h("div", { id: "calib-points" },
     pointBars({ title: "Residual of every observation after calibration", points }),
+    reported ? null : h("p", { className: "hint" }, "Computed by the console for the reference points (each point recomputed with the candidate set, minus its reference); this daemon judges no outliers."),
     h("p", {}, outliers.length
       ? `Outliers (✕): ${outliers.map((p) => `point ${p.point_id} of session ${p.session_id}`).join(", ")}.`
       : "No observation was marked as an outlier."));
@@ -88,7 +110,7 @@ function parameterTable(report, active) {
   return table(["Parameter", "Role", "Start", "Identified", "Change", "Std. uncertainty", activeLabel, `Identified − ${activeLabel}`], rows, { className: "figures", id: "param-table" });
 }
 
-export function calibrationReport(report, active) {
+export function calibrationReport(report, active, computed = null) {
   const predicted = report.predicted_error_mm;
   return [
     h("h3", {}, `Calibration ${report.id}`),
@@ -106,7 +128,7 @@ export function calibrationReport(report, active) {
     residualSection("Calibration poses", "res", report.residuals),
     report.validation ? residualSection("Validation poses", "val", report.validation) : h("p", { className: "hint" }, "No validation sessions: activation compares on the calibration points."),
     h("h4", {}, "Per-point residuals"),
-    perPoint(report),
+    perPoint(report, computed),
     h("h4", {}, "Parameters (mm and degrees)"),
     parameterTable(report, active),
     h("p", { className: "hint" }, `Values in mm and degrees; uncertainties are standard (1σ). ${num(report.parameter_count, 0)} parameters were free.`),
