@@ -164,6 +164,7 @@ class Page:
         """A PNG of the viewport (scrolled so that `top` starts it), or of the whole page."""
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
         path = SCREENSHOTS / f"{name}.png"
+        self.driver.execute_script("document.getElementById('toast').hidden = true")  # transient
         if full_page:
             shot = self.driver.execute_cdp_cmd(
                 "Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True}
