@@ -55,6 +55,10 @@ def test_a_report_with_warnings_outliers_and_predicted_error(page: Page) -> None
         "residual_sigma_mm": 0.004, "dependencies": [], "table": [],
         "residuals": {"before": STATS, "after": STATS, "poses": 3},
         "predicted_error_mm": {"rms": 0.0123, "max": 0.0456},
+        "covariance": {
+            "parameters": ["a1", "d2", "theta3"],
+            "matrix_mm_deg": [[4.0, 1.0, 3.8], [1.0, 1.0, 0.0], [3.8, 0.0, 4.0]],
+        },
         "warnings": [{"code": "weak_identifiability", "message": "add poses with joint 5 turned"}],
         "points": [
             {"index": 0, "session_id": 1, "point_id": 11, "residual_mm": [0.001, 0, 0],
@@ -67,6 +71,7 @@ def test_a_report_with_warnings_outliers_and_predicted_error(page: Page) -> None
     assert "weak identifiability: add poses with joint 5 turned" in text
     assert "rms 0.0123 mm, max 0.0456 mm" in text
     assert "Outliers (✕): point 12 of session 1." in text
+    assert "a1–theta3 0.950, a1–d2 0.500, d2–theta3 0.000." in text
 
 
 def test_the_daemons_verdict_and_range_win_over_the_consoles(page: Page) -> None:

@@ -38,19 +38,38 @@ function residualSection(title, prefix, stats) {
       table(["Axis", "max before", "rms before", "max after", "rms after"], rows, { className: "figures", id: `${prefix}-table` })));
 }
 
+/** The strongest correlations between free parameters, from the covariance when reported. */
+export function correlations(covariance, count = 5) {
+  if (!covariance?.matrix_mm_deg) return [];
+  const { parameters: names, matrix_mm_deg: c } = covariance;
+  const pairs = [];
+  for (let i = 0; i < names.length; i += 1) {
+    for (let j = i + 1; j < names.length; j += 1) {
+      const scale = Math.sqrt(c[i][i] * c[j][j]);
+      if (scale > 0) pairs.push({ a: names[i], b: names[j], r: c[i][j] / scale });
+    }
+  }
+  return pairs.sort((p, q) => Math.abs(q.r) - Math.abs(p.r)).slice(0, count);
+}
+
 function warnings(report) {
   const items = (report.warnings || []).map((w) =>
     h("li", { className: "warning", dataset: { code: w.code } }, h("strong", {}, w.code.replaceAll("_", " ")), ": ", w.message));
   const fixed = (report.dependencies || []).map((d) =>
     h("li", {}, `${d.fixed ?? d.parameters.join(", ")} held: ${d.reason && !d.relation.includes(d.reason) ? `${d.reason}: ` : ""}${d.relation}`));
   const structure = (report.structure?.summary || []).map((line) => h("li", {}, line));
+  const strongest = correlations(report.covariance);
+  const correlated = strongest.length
+    ? h("li", { id: "calib-correlations" }, "Strongest correlations between free parameters (from the covariance): ",
+      strongest.map((p) => `${p.a}–${p.b} ${p.r.toFixed(3)}`).join(", "), ".")
+    : null;
   return [
     h("h4", {}, "Warnings"),
     report.warnings === undefined
       ? h("p", { className: "hint", id: "calib-warnings" }, "This daemon does not grade its calibrations (no warnings field); read the notes below.")
       : items.length ? h("ul", { id: "calib-warnings" }, items) : h("p", { id: "calib-warnings" }, "No warnings."),
     h("h4", {}, "What the data can and cannot determine"),
-    h("ul", { className: "notes" }, structure, fixed),
+    h("ul", { className: "notes" }, structure, fixed, correlated),
   ];
 }
 
