@@ -98,7 +98,7 @@ def test_parameter_upload_is_validated(http: httpx.Client, json_post: object) ->
         ("GET", "/v1/parameters/999999"),
         ("POST", "/v1/parameters/999999/activate"),
         ("GET", "/v1/no/such/route"),
-        ("GET", "/"),
+        ("GET", "/no/such/page"),  # "/" is the console
     ],
 )
 def test_unknown_things_are_404_problems(http: httpx.Client, method: str, path: str) -> None:
