@@ -35,9 +35,13 @@ def test_status_and_sessions_screens(page: Page, http: httpx.Client) -> None:
     session_id = int(page.text("#session-title").split()[1].rstrip(":"))
     page.click("#capture-now")
     page.wait(lambda d: len(d.find_elements("css selector", "#points-table tbody tr")) == 1)
+    for axis, value in zip("xyz", ("812.5", "-40.25", "377.125"), strict=True):
+        page.fill(f"#capture-ref-{axis}", value)
     page.click("#capture-now")
     page.wait(lambda d: len(d.find_elements("css selector", "#points-table tbody tr")) == 2)
     points = http.get(f"/v1/sessions/{session_id}/points").json()["points"]
+    assert points[0]["reference_mm"] is None
+    assert points[1]["reference_mm"] == [812.5, -40.25, 377.125]
     first = page.find(f'#points-table tr[data-point-id="{points[0]["id"]}"]')
     assert mm(points[0]["x_mm"]) in first.text
     page.screenshot("sessions")

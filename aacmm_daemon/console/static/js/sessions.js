@@ -86,9 +86,13 @@ async function openSession(panel, id, refreshList) {
   const reload = async () => {
     await refreshList();
     const [session, list] = await Promise.all([get(`v1/sessions/${id}`), get(`v1/sessions/${id}/points`)]);
+    const referenced = session.kind === "reference" || session.kind === "free";
+    const refs = referenced ? ["x", "y", "z"].map((axis) => field(`Reference ${axis} (mm)`, { type: "number", step: "any", id: `capture-ref-${axis}` })) : [];
     const capture = h("button", { type: "button", id: "capture-now", disabled: session.closed }, "Capture the current pose");
     capture.addEventListener("click", () => busy(capture, async () => {
-      await post(`v1/sessions/${id}/points`);
+      const given = refs.filter((f) => f.input.value !== "");
+      if (given.length && given.length < 3) throw new Error("give all three reference coordinates, or none");
+      await post(`v1/sessions/${id}/points`, given.length ? { reference_mm: refs.map((f) => Number(f.input.value)) } : undefined);
       await reload();
     }));
     const close = h("button", { type: "button", id: "close-session", disabled: session.closed }, "Close session");
@@ -101,6 +105,7 @@ async function openSession(panel, id, refreshList) {
       panel,
       h("h3", { id: "session-title" }, `Session ${session.id}: ${session.name}`),
       h("p", {}, `${session.kind}; ${artefactSummary(session)}; ${session.point_count} points; `, session.closed ? `closed ${time(session.closed_at)}` : "open — probe triggers are stored here while it is the newest open session"),
+      refs.length && !session.closed ? h("div", { className: "inline" }, refs.map((f) => f.row), h("span", { className: "hint" }, "optional: where a reference instrument sees the probe tip")) : null,
       h("div", { className: "actions" }, capture, close,
         h("span", { className: "exports" }, "Export: ",
           h("a", { href: `${base}?format=json`, download: `session-${id}.json` }, "JSON"), " · ",
