@@ -13,7 +13,11 @@ function s(tag, attrs = {}, text) {
   return el;
 }
 
-function frame(width, height, title, description) {
+const LEFT = 70;
+const TOP = 30;
+
+/** The plot's frame: title, description, and the y grid with its ticks; `at` maps a value. */
+function frame({ width, height, bottom, title, description, y }) {
   const svg = s("svg", {
     viewBox: `0 0 ${width} ${height}`,
     role: "img",
@@ -21,7 +25,16 @@ function frame(width, height, title, description) {
     "aria-label": title,
   });
   svg.append(s("title", {}, title), s("desc", {}, description));
-  return svg;
+  svg.append(s("text", { x: LEFT, y: 18, class: "plot-title" }, title));
+  const plotH = height - bottom - TOP;
+  for (const tick of y.ticks) {
+    const py = TOP + plotH * (1 - y.at(tick));
+    svg.append(
+      s("line", { x1: LEFT, x2: width - 10, y1: py, y2: py, class: "grid" }),
+      s("text", { x: LEFT - 6, y: py + 4, class: "tick", "text-anchor": "end" }, num(tick, 3)),
+    );
+  }
+  return { svg, plotH };
 }
 
 function scale(values, log) {
@@ -46,25 +59,16 @@ function scale(values, log) {
 export function groupedBars({ title, groups, series, unit = "mm", log = true }) {
   const width = 640;
   const height = 260;
-  const left = 70;
+  const left = LEFT;
   const bottom = 40;
-  const top = 30;
-  const plotH = height - bottom - top;
+  const top = TOP;
   const all = series.flatMap((serie) => serie.values.map(Math.abs));
   const span = Math.max(...all) / Math.max(Math.min(...all.filter((v) => v > 0)), 1e-300);
   const y = scale(all, log && span > 50);
   const description = series
     .map((serie) => `${serie.name}: ${groups.map((g, i) => `${g} ${num(serie.values[i])} ${unit}`).join(", ")}`)
     .join("; ");
-  const svg = frame(width, height, title, description);
-  svg.append(s("text", { x: left, y: 18, class: "plot-title" }, title));
-  for (const tick of y.ticks) {
-    const py = top + plotH * (1 - y.at(tick));
-    svg.append(
-      s("line", { x1: left, x2: width - 10, y1: py, y2: py, class: "grid" }),
-      s("text", { x: left - 6, y: py + 4, class: "tick", "text-anchor": "end" }, `${num(tick, 3)}`),
-    );
-  }
+  const { svg, plotH } = frame({ width, height, bottom, title, description, y });
   svg.append(s("text", { x: 12, y: top + plotH / 2, class: "tick", transform: `rotate(-90 12 ${top + plotH / 2})`, "text-anchor": "middle" }, unit));
   const groupW = (width - left - 10) / groups.length;
   const barW = (groupW * 0.7) / series.length;
@@ -99,25 +103,16 @@ export function groupedBars({ title, groups, series, unit = "mm", log = true }) 
 
 /** One bar per observation (its residual length, mm); outliers drawn hatched and labelled ✕. */
 export function pointBars({ title, points, unit = "mm" }) {
-  const width = 560;
+  const width = 640;
   const height = 240;
-  const left = 70;
+  const left = LEFT;
   const bottom = 36;
-  const top = 30;
-  const plotH = height - bottom - top;
+  const top = TOP;
   const values = points.map((p) => p.value);
   const y = scale(values, false);
   const outliers = points.filter((p) => p.outlier).map((p) => p.label);
   const description = `${points.length} points, largest ${num(Math.max(...values, 0))} ${unit}; outliers: ${outliers.join(", ") || "none"}`;
-  const svg = frame(width, height, title, description);
-  svg.append(s("text", { x: left, y: 18, class: "plot-title" }, title));
-  for (const tick of y.ticks) {
-    const py = top + plotH * (1 - y.at(tick));
-    svg.append(
-      s("line", { x1: left, x2: width - 10, y1: py, y2: py, class: "grid" }),
-      s("text", { x: left - 6, y: py + 4, class: "tick", "text-anchor": "end" }, num(tick, 3)),
-    );
-  }
+  const { svg, plotH } = frame({ width, height, bottom, title, description, y });
   const step = (width - left - 10) / Math.max(points.length, 1);
   points.forEach((point, i) => {
     const barH = plotH * y.at(point.value);

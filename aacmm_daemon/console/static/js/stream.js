@@ -57,22 +57,6 @@ export function connect(rateHz = 10) {
   });
 }
 
-/** The next trigger that `match` accepts, within `timeoutMs`. */
-export function nextTrigger(match, timeoutMs = 15000) {
-  return new Promise((resolve, reject) => {
-    const timer = setTimeout(() => {
-      stop();
-      reject(new Error("no probe trigger arrived on the stream in time"));
-    }, timeoutMs);
-    const stop = on("trigger", (message) => {
-      if (!match(message)) return;
-      clearTimeout(timer);
-      stop();
-      resolve(message);
-    });
-  });
-}
-
 /** The next live point at the joint angles `qDeg` (within `toleranceDeg`). */
 export function nextPointAt(qDeg, toleranceDeg = 1e-3, timeoutMs = 15000) {
   return new Promise((resolve, reject) => {
