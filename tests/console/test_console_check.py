@@ -4,6 +4,7 @@ leads through every articulation, and the figures it shows are the API's."""
 from __future__ import annotations
 
 import httpx
+import pytest
 from browser import Page
 from shown import mm
 
@@ -116,3 +117,32 @@ def test_guided_spat_shows_the_api_figures_against_the_mpe(page: Page, http: htt
         page.screenshot("field-check-print", full_page=True)
     finally:
         page.driver.execute_cdp_cmd("Emulation.setEmulatedMedia", {"media": ""})
+
+
+MAIN_FIGURES = {
+    "sphere": {"#fig-p-size": "p_size_mm", "#fig-p-form": "p_form_mm"},
+    "length": {"#fig-e-uni": "max_abs_error_mm", "#fig-error-range": "error_range_mm"},
+    "location": {"#fig-l-dia": "l_dia_mm"},
+}
+JUDGED = {"sphere": ("p_size_mm", "p_form_mm"), "length": ("max_abs_error_mm",)}
+
+
+@pytest.mark.parametrize("test", sorted(MAIN_FIGURES))
+def test_guided_sphere_length_and_location_checks(
+    page: Page, http: httpx.Client, test: str
+) -> None:
+    page.open("#check")
+    page.choose("#check-test", test)
+    page.fill("#check-mpe-input", str(MPE_MM))
+    page.click("#check-start")
+    page.visible("#check-guide-emulate-all")
+    page.click("#check-guide-emulate-all")
+    page.visible("#check-report")
+    record = http.get("/v1/verifications").json()["verifications"][-1]
+    assert record["kind"] == test
+    result = record["result"]
+    for css, key in MAIN_FIGURES[test].items():
+        assert page.text(css) == mm(result[key])
+    judged = JUDGED.get(test, ("l_dia_mm",))
+    expected = result.get("pass", all(abs(result[key]) <= MPE_MM for key in judged))
+    assert page.text("#verdict-overall") == ("PASS" if expected else "FAIL")

@@ -78,15 +78,22 @@ export class Procedure {
     await this.openStage();
   }
 
+  /** Plan the stage on the emulated arm (when there is one), then open its session. On the
+   * emulator the session records the artefact the plan simulates (e.g. the ball diameter the
+   * poses were solved for), so the figures describe the arm and not a mismatch of sizes. */
   async openStage() {
     const stage = this.stages[this.index];
-    this.session = await post("v1/sessions", stage.session);
-    this.sessionIds.push(this.session.id);
+    let session = stage.session;
     this.plan = null;
-    if (isEmulator()) {
-      if (stage.scenario) this.plan = (await post("v1/emulator/scenario", stage.scenario)).poses.map((p) => p.q_deg);
-      else if (stage.poses) this.plan = stage.poses;
+    if (isEmulator() && stage.scenario) {
+      const plan = await post("v1/emulator/scenario", stage.scenario);
+      this.plan = plan.poses.map((p) => p.q_deg);
+      session = { ...session, artefact: plan.artefact };
+    } else if (isEmulator() && stage.poses) {
+      this.plan = stage.poses;
     }
+    this.session = await post("v1/sessions", session);
+    this.sessionIds.push(this.session.id);
     this.render();
   }
 
