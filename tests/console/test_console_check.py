@@ -78,8 +78,15 @@ def test_guided_spat_shows_the_api_figures_against_the_mpe(page: Page, http: htt
     page.fill("#check-count", "8")
     page.click("#check-start")
     page.wait(lambda d: "Point 1 of 8" in page.text("#check-guide-step"))
-    page.click("#check-guide-emulate-step")
+    # The technician seats the probe and presses the arm's own button: the trigger reaches the
+    # open session, and the page counts it from the stream.
+    scenario = {"kind": "cone", "id": "cone-A", "position_mm": [700, 0, 0], "count": 8, "seed": 1}
+    plan = http.post("/v1/emulator/scenario", json=scenario).json()
+    assert http.post("/v1/emulator/pose", json={"q_deg": plan["poses"][0]["q_deg"]}).is_success
+    assert http.post("/v1/emulator/trigger").is_success
     page.wait(lambda d: "Point 2 of 8" in page.text("#check-guide-step"))
+    page.click("#check-guide-emulate-step")
+    page.wait(lambda d: "Point 3 of 8" in page.text("#check-guide-step"))
     page.screenshot("field-check-guide")
     page.click("#check-guide-emulate-all")
     page.visible("#check-report")

@@ -56,9 +56,17 @@ export class Procedure {
     this.session = null;
     this.plan = null;
     this.chain = Promise.resolve();
-    this.stopListening = stream.on("trigger", (message) => {
+    const stopTriggers = stream.on("trigger", (message) => {
       if (this.session && message.session_id === this.session.id) this.refresh().catch(() => {});
     });
+    // Triggers while the stream was down are stored all the same: count again on reconnect.
+    const stopState = stream.on("state", ({ open }) => {
+      if (open && this.session) this.refresh().catch(() => {});
+    });
+    this.stopListening = () => {
+      stopTriggers();
+      stopState();
+    };
   }
 
   /** An element id of this guide: `<container id>-<name>`. */
