@@ -67,7 +67,15 @@ export function table(headers, rows, attrs = {}) {
   return h(
     "table",
     attrs,
-    h("thead", {}, h("tr", {}, headers.map((th) => h("th", { scope: "col" }, th)))),
+    h(
+      "thead",
+      {},
+      h(
+        "tr",
+        {},
+        headers.map((th) => h("th", { scope: "col" }, th)),
+      ),
+    ),
     h("tbody", {}, rows),
   );
 }

@@ -19,7 +19,9 @@ function spat(result, mpe, notes) {
   let range = result.range_mm;
   if (!range) {
     range = Object.fromEntries(AXES.map((a) => [a, 2 * result.half_range_mm[a]]));
-    notes.push("Range (max − min) is computed by the console as 2 × the half range the daemon reports.");
+    notes.push(
+      "Range (max − min) is computed by the console as 2 × the half range the daemon reports.",
+    );
   }
   let twoDelta = result.two_delta_max_mm;
   if (twoDelta === undefined) {
@@ -28,18 +30,54 @@ function spat(result, mpe, notes) {
   }
   const passes = AXES.map((a) => judged(range[a], mpe));
   const rows = AXES.map((a, i) =>
-    h("tr", {}, h("th", { scope: "row" }, a), cell(`fig-range-${a}`, range[a]), cell(`fig-half-${a}`, result.half_range_mm[a]),
-      cell(`fig-2sigma-${a}`, result.two_sigma_mm[a]), h("td", { className: "num" }, mm(mpe)), h("td", { id: `verdict-${a}` }, verdict(passes[i]))));
+    h(
+      "tr",
+      {},
+      h("th", { scope: "row" }, a),
+      cell(`fig-range-${a}`, range[a]),
+      cell(`fig-half-${a}`, result.half_range_mm[a]),
+      cell(`fig-2sigma-${a}`, result.two_sigma_mm[a]),
+      h("td", { className: "num" }, mm(mpe)),
+      h("td", { id: `verdict-${a}` }, verdict(passes[i])),
+    ),
+  );
   return {
     passes,
     body: [
-      table(["Axis", "Range (max − min)", "Half range", "2σ", "MPE", "Result"], rows, { className: "figures", id: "spat-table" }),
-      table(["Figure", "Value"], [
-        h("tr", {}, h("th", { scope: "row" }, "2δmax (twice the largest radial deviation)"), cell("fig-2dmax", twoDelta)),
-        h("tr", {}, h("th", { scope: "row" }, "δmax (largest radial deviation from the mean point)"), cell("fig-max-radial", result.max_radial_mm)),
-        h("tr", {}, h("th", { scope: "row" }, "2s_SPAT (ASME)"), cell("fig-2s-spat", result.two_sigma_radial_mm)),
-        h("tr", {}, h("th", { scope: "row" }, "Largest distance between two points"), cell("fig-max-span", result.max_span_mm)),
-      ], { className: "figures" }),
+      table(["Axis", "Range (max − min)", "Half range", "2σ", "MPE", "Result"], rows, {
+        className: "figures",
+        id: "spat-table",
+      }),
+      table(
+        ["Figure", "Value"],
+        [
+          h(
+            "tr",
+            {},
+            h("th", { scope: "row" }, "2δmax (twice the largest radial deviation)"),
+            cell("fig-2dmax", twoDelta),
+          ),
+          h(
+            "tr",
+            {},
+            h("th", { scope: "row" }, "δmax (largest radial deviation from the mean point)"),
+            cell("fig-max-radial", result.max_radial_mm),
+          ),
+          h(
+            "tr",
+            {},
+            h("th", { scope: "row" }, "2s_SPAT (ASME)"),
+            cell("fig-2s-spat", result.two_sigma_radial_mm),
+          ),
+          h(
+            "tr",
+            {},
+            h("th", { scope: "row" }, "Largest distance between two points"),
+            cell("fig-max-span", result.max_span_mm),
+          ),
+        ],
+        { className: "figures" },
+      ),
     ],
   };
 }
@@ -47,14 +85,35 @@ function spat(result, mpe, notes) {
 function sphere(result, mpe) {
   const passes = [judged(result.p_size_mm, mpe), judged(result.p_form_mm, mpe)];
   const rows = [
-    h("tr", {}, h("th", { scope: "row" }, "P_Size (fitted − calibrated diameter)"), cell("fig-p-size", result.p_size_mm), h("td", { className: "num" }, mm(mpe)), h("td", {}, verdict(passes[0]))),
-    h("tr", {}, h("th", { scope: "row" }, "P_Form (radial range)"), cell("fig-p-form", result.p_form_mm), h("td", { className: "num" }, mm(mpe)), h("td", {}, verdict(passes[1]))),
+    h(
+      "tr",
+      {},
+      h("th", { scope: "row" }, "P_Size (fitted − calibrated diameter)"),
+      cell("fig-p-size", result.p_size_mm),
+      h("td", { className: "num" }, mm(mpe)),
+      h("td", {}, verdict(passes[0])),
+    ),
+    h(
+      "tr",
+      {},
+      h("th", { scope: "row" }, "P_Form (radial range)"),
+      cell("fig-p-form", result.p_form_mm),
+      h("td", { className: "num" }, mm(mpe)),
+      h("td", {}, verdict(passes[1])),
+    ),
   ];
   return {
     passes,
     body: [
-      table(["Figure", "Value", "MPE", "Result"], rows, { className: "figures", id: "sphere-table" }),
-      h("p", {}, `Measured diameter ${mm(result.measured_diameter_mm)}; calibrated ${mm(result.calibrated_diameter_mm)}; probe ball ${mm(result.ball_diameter_mm)}; ${result.count} points.`),
+      table(["Figure", "Value", "MPE", "Result"], rows, {
+        className: "figures",
+        id: "sphere-table",
+      }),
+      h(
+        "p",
+        {},
+        `Measured diameter ${mm(result.measured_diameter_mm)}; calibrated ${mm(result.calibrated_diameter_mm)}; probe ball ${mm(result.ball_diameter_mm)}; ${result.count} points.`,
+      ),
     ],
   };
 }
@@ -62,16 +121,44 @@ function sphere(result, mpe) {
 function length(result, mpe) {
   const passes = [judged(result.max_abs_error_mm, mpe)];
   const rows = result.measurements.map((m) =>
-    h("tr", {}, h("td", {}, m.index), h("td", { className: "num" }, mm(m.calibrated_length_mm)), h("td", { className: "num" }, mm(m.measured_length_mm)),
-      h("td", { className: "num" }, mm(m.error_mm)), h("td", {}, verdict(judged(m.error_mm, mpe)))));
+    h(
+      "tr",
+      {},
+      h("td", {}, m.index),
+      h("td", { className: "num" }, mm(m.calibrated_length_mm)),
+      h("td", { className: "num" }, mm(m.measured_length_mm)),
+      h("td", { className: "num" }, mm(m.error_mm)),
+      h("td", {}, verdict(judged(m.error_mm, mpe))),
+    ),
+  );
   return {
     passes,
     body: [
-      table(["Figure", "Value", "MPE", "Result"], [
-        h("tr", {}, h("th", { scope: "row" }, "E_Uni (largest length error)"), cell("fig-e-uni", result.max_abs_error_mm), h("td", { className: "num" }, mm(mpe)), h("td", {}, verdict(passes[0]))),
-        h("tr", {}, h("th", { scope: "row" }, "Error range"), cell("fig-error-range", result.error_range_mm), h("td", {}, ""), h("td", {}, "")),
-      ], { className: "figures", id: "length-table" }),
-      table(["Length", "Calibrated", "Measured", "Error", "Result"], rows, { className: "figures" }),
+      table(
+        ["Figure", "Value", "MPE", "Result"],
+        [
+          h(
+            "tr",
+            {},
+            h("th", { scope: "row" }, "E_Uni (largest length error)"),
+            cell("fig-e-uni", result.max_abs_error_mm),
+            h("td", { className: "num" }, mm(mpe)),
+            h("td", {}, verdict(passes[0])),
+          ),
+          h(
+            "tr",
+            {},
+            h("th", { scope: "row" }, "Error range"),
+            cell("fig-error-range", result.error_range_mm),
+            h("td", {}, ""),
+            h("td", {}, ""),
+          ),
+        ],
+        { className: "figures", id: "length-table" },
+      ),
+      table(["Length", "Calibrated", "Measured", "Error", "Result"], rows, {
+        className: "figures",
+      }),
     ],
   };
 }
@@ -81,15 +168,32 @@ function location(result, mpe) {
   return {
     passes,
     body: [
-      table(["Figure", "Value", "MPE", "Result"], [
-        h("tr", {}, h("th", { scope: "row" }, "L_Dia (smallest sphere holding every centre, diameter)"), cell("fig-l-dia", result.l_dia_mm), h("td", { className: "num" }, mm(mpe)), h("td", {}, verdict(passes[0]))),
-      ], { className: "figures", id: "location-table" }),
+      table(
+        ["Figure", "Value", "MPE", "Result"],
+        [
+          h(
+            "tr",
+            {},
+            h("th", { scope: "row" }, "L_Dia (smallest sphere holding every centre, diameter)"),
+            cell("fig-l-dia", result.l_dia_mm),
+            h("td", { className: "num" }, mm(mpe)),
+            h("td", {}, verdict(passes[0])),
+          ),
+        ],
+        { className: "figures", id: "location-table" },
+      ),
       h("p", {}, `${result.count} articulations.`),
     ],
   };
 }
 
-const RENDERERS = { spat, sphere, articulated_location: location, e_uni: length, volumetric: length };
+const RENDERERS = {
+  spat,
+  sphere,
+  articulated_location: location,
+  e_uni: length,
+  volumetric: length,
+};
 
 /** The figures of a stored verification against `mpe` (mm, or null): {pass, source, body}. */
 export function figures(result, mpe) {

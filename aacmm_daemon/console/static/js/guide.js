@@ -27,7 +27,9 @@ export function seeded(seed) {
 /** `count` poses with every joint in ±150°, away from the ±180° wrap. */
 export function randomPoses(seed, count) {
   const random = seeded(seed);
-  return Array.from({ length: count }, () => Array.from({ length: 6 }, () => -150 + 300 * random()));
+  return Array.from({ length: count }, () =>
+    Array.from({ length: 6 }, () => -150 + 300 * random()),
+  );
 }
 
 async function waitForCount(sessionId, expected) {
@@ -35,7 +37,8 @@ async function waitForCount(sessionId, expected) {
   for (;;) {
     const session = await get(`v1/sessions/${sessionId}`);
     if (session.point_count >= expected) return session;
-    if (Date.now() > deadline) throw new Error(`session ${sessionId} did not receive the point in time`);
+    if (Date.now() > deadline)
+      throw new Error(`session ${sessionId} did not receive the point in time`);
     await new Promise((resolve) => setTimeout(resolve, POLL_MS));
   }
 }
@@ -132,7 +135,14 @@ export class Procedure {
   finish() {
     this.stopListening();
     this.session = null;
-    clear(this.container, h("p", { className: "guide-step", id: this.id("step"), role: "status" }, "All points captured. Computing…"));
+    clear(
+      this.container,
+      h(
+        "p",
+        { className: "guide-step", id: this.id("step"), role: "status" },
+        "All points captured. Computing…",
+      ),
+    );
     this.onDone(this.sessionIds);
   }
 
@@ -144,7 +154,9 @@ export class Procedure {
   }
 
   referenceInputs() {
-    return ["x", "y", "z"].map((axis) => field(`Reference ${axis} (mm)`, { type: "number", step: "any", id: this.id(`ref-${axis}`) }));
+    return ["x", "y", "z"].map((axis) =>
+      field(`Reference ${axis} (mm)`, { type: "number", step: "any", id: this.id(`ref-${axis}`) }),
+    );
   }
 
   async capture(referenceMm) {
@@ -163,8 +175,12 @@ export class Procedure {
     if (stage.reference) {
       await arrived;
       const truth = await get("v1/emulator/truth");
-      const point = await post(`v1/sessions/${this.session.id}/points`, { reference_mm: [truth.x_mm, truth.y_mm, truth.z_mm] });
-      const spread = Math.max(...point.q_deg.map((v, i) => Math.abs(((v - q[i] + 540) % 360) - 180)));
+      const point = await post(`v1/sessions/${this.session.id}/points`, {
+        reference_mm: [truth.x_mm, truth.y_mm, truth.z_mm],
+      });
+      const spread = Math.max(
+        ...point.q_deg.map((v, i) => Math.abs(((v - q[i] + 540) % 360) - 180)),
+      );
       if (spread > 1e-3) {
         await del(`v1/sessions/${this.session.id}/points/${point.id}`);
         throw new Error("the captured point was not at the planned pose; press again");
@@ -199,37 +215,92 @@ export class Procedure {
     const overall = this.doneBefore + n;
     const buttons = [];
     const refs = stage.reference ? this.referenceInputs() : [];
-    const capture = h("button", { type: "button", id: this.id("capture"), className: "primary" }, stage.reference ? "Capture with this reference" : "Capture the current pose");
-    capture.addEventListener("click", () => busy(capture, () => {
-      const reference = refs.length ? refs.map((f) => Number(f.input.value)) : undefined;
-      if (reference && refs.some((f) => f.input.value === "")) throw new Error("enter the reference x, y and z in mm");
-      return this.capture(reference);
-    }));
+    const capture = h(
+      "button",
+      { type: "button", id: this.id("capture"), className: "primary" },
+      stage.reference ? "Capture with this reference" : "Capture the current pose",
+    );
+    capture.addEventListener("click", () =>
+      busy(capture, () => {
+        const reference = refs.length ? refs.map((f) => Number(f.input.value)) : undefined;
+        if (reference && refs.some((f) => f.input.value === ""))
+          throw new Error("enter the reference x, y and z in mm");
+        return this.capture(reference);
+      }),
+    );
     buttons.push(capture);
     if (this.plan) {
-      const step = h("button", { type: "button", id: this.id("emulate-step") }, "Emulator: next pose");
+      const step = h(
+        "button",
+        { type: "button", id: this.id("emulate-step") },
+        "Emulator: next pose",
+      );
       step.addEventListener("click", () => busy(step, () => this.emulatedStep()));
-      const all = h("button", { type: "button", id: this.id("emulate-all") }, "Emulator: all remaining poses");
+      const all = h(
+        "button",
+        { type: "button", id: this.id("emulate-all") },
+        "Emulator: all remaining poses",
+      );
       all.addEventListener("click", () => busy(all, () => this.emulatedRun()));
       buttons.push(step, all);
     }
-    const undo = h("button", { type: "button", id: this.id("undo"), disabled: n === 0 }, "Delete the last point");
+    const undo = h(
+      "button",
+      { type: "button", id: this.id("undo"), disabled: n === 0 },
+      "Delete the last point",
+    );
     undo.addEventListener("click", () => busy(undo, () => this.undo()));
-    const abort = h("button", { type: "button", id: this.id("abort"), className: "danger" }, "Abort");
+    const abort = h(
+      "button",
+      { type: "button", id: this.id("abort"), className: "danger" },
+      "Abort",
+    );
     abort.addEventListener("click", () => this.abort());
     buttons.push(undo, abort);
     clear(
       this.container,
       h("h3", {}, this.title),
-      h("p", { className: "stage" }, `Stage ${this.index + 1} of ${this.stages.length}: ${stage.label} — session ${this.session.id}`),
-      h("p", { className: "guide-step", id: this.id("step"), role: "status", "aria-live": "polite" }, stage.instruction(n, stage.count)),
-      h("p", { id: this.id("count") }, `Point ${Math.min(n + 1, stage.count)} of ${stage.count} in this stage; ${overall} of ${this.total} captured in all.`),
+      h(
+        "p",
+        { className: "stage" },
+        `Stage ${this.index + 1} of ${this.stages.length}: ${stage.label} — session ${this.session.id}`,
+      ),
+      h(
+        "p",
+        { className: "guide-step", id: this.id("step"), role: "status", "aria-live": "polite" },
+        stage.instruction(n, stage.count),
+      ),
+      h(
+        "p",
+        { id: this.id("count") },
+        `Point ${Math.min(n + 1, stage.count)} of ${stage.count} in this stage; ${overall} of ${this.total} captured in all.`,
+      ),
       h("label", { for: this.id("progress") }, "Progress"),
-      h("progress", { id: this.id("progress"), max: this.total, value: overall }, `${overall} of ${this.total}`),
-      h("p", { className: "hint" }, "Press the probe button on the arm to record a point (it goes to this open session), or use the buttons below."),
-      refs.length ? h("div", { className: "inline" }, refs.map((f) => f.row)) : null,
+      h(
+        "progress",
+        { id: this.id("progress"), max: this.total, value: overall },
+        `${overall} of ${this.total}`,
+      ),
+      h(
+        "p",
+        { className: "hint" },
+        "Press the probe button on the arm to record a point (it goes to this open session), or use the buttons below.",
+      ),
+      refs.length
+        ? h(
+            "div",
+            { className: "inline" },
+            refs.map((f) => f.row),
+          )
+        : null,
       h("div", { className: "actions" }, buttons),
-      this.plan ? h("p", { className: "hint" }, "Emulated arm: the daemon planned these poses on the arm's true geometry; each press moves the arm and records the point.") : null,
+      this.plan
+        ? h(
+            "p",
+            { className: "hint" },
+            "Emulated arm: the daemon planned these poses on the arm's true geometry; each press moves the arm and records the point.",
+          )
+        : null,
     );
   }
 }

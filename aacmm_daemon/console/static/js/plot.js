@@ -66,10 +66,25 @@ export function groupedBars({ title, groups, series, unit = "mm", log = true }) 
   const span = Math.max(...all) / Math.max(Math.min(...all.filter((v) => v > 0)), 1e-300);
   const y = scale(all, log && span > 50);
   const description = series
-    .map((serie) => `${serie.name}: ${groups.map((g, i) => `${g} ${num(serie.values[i])} ${unit}`).join(", ")}`)
+    .map(
+      (serie) =>
+        `${serie.name}: ${groups.map((g, i) => `${g} ${num(serie.values[i])} ${unit}`).join(", ")}`,
+    )
     .join("; ");
   const { svg, plotH } = frame({ width, height, bottom, title, description, y });
-  svg.append(s("text", { x: 12, y: top + plotH / 2, class: "tick", transform: `rotate(-90 12 ${top + plotH / 2})`, "text-anchor": "middle" }, unit));
+  svg.append(
+    s(
+      "text",
+      {
+        x: 12,
+        y: top + plotH / 2,
+        class: "tick",
+        transform: `rotate(-90 12 ${top + plotH / 2})`,
+        "text-anchor": "middle",
+      },
+      unit,
+    ),
+  );
   const groupW = (width - left - 10) / groups.length;
   const barW = (groupW * 0.7) / series.length;
   groups.forEach((group, g) => {
@@ -87,7 +102,13 @@ export function groupedBars({ title, groups, series, unit = "mm", log = true }) 
       bar.append(s("title", {}, `${group} ${serie.name}: ${num(serie.values[g])} ${unit}`));
       svg.append(bar);
     });
-    svg.append(s("text", { x: x0 + groupW * 0.35, y: height - bottom + 16, class: "tick", "text-anchor": "middle" }, group));
+    svg.append(
+      s(
+        "text",
+        { x: x0 + groupW * 0.35, y: height - bottom + 16, class: "tick", "text-anchor": "middle" },
+        group,
+      ),
+    );
   });
   const legend = s("g", { class: "legend" });
   series.forEach((serie, k) => {
@@ -124,12 +145,35 @@ export function pointBars({ title, points, unit = "mm" }) {
       height: Math.max(barH, 0.5),
       class: point.outlier ? "bar outlier" : "bar after",
     });
-    bar.append(s("title", {}, `${point.label}: ${num(point.value)} ${unit}${point.outlier ? " (outlier)" : ""}`));
+    bar.append(
+      s(
+        "title",
+        {},
+        `${point.label}: ${num(point.value)} ${unit}${point.outlier ? " (outlier)" : ""}`,
+      ),
+    );
     svg.append(bar);
     if (point.outlier) {
-      svg.append(s("text", { x: x + step / 2, y: top + plotH - barH - 4, class: "outlier-mark", "text-anchor": "middle" }, "✕"));
+      svg.append(
+        s(
+          "text",
+          {
+            x: x + step / 2,
+            y: top + plotH - barH - 4,
+            class: "outlier-mark",
+            "text-anchor": "middle",
+          },
+          "✕",
+        ),
+      );
     }
   });
-  svg.append(s("text", { x: left, y: height - 10, class: "tick" }, `observation (1…${points.length}); ✕ = outlier`));
+  svg.append(
+    s(
+      "text",
+      { x: left, y: height - 10, class: "tick" },
+      `observation (1…${points.length}); ✕ = outlier`,
+    ),
+  );
   return svg;
 }

@@ -26,7 +26,10 @@ function set(id, text) {
 
 function renderDevice(device) {
   if (device.unreachable) return;
-  set("st-state", device.connected ? `connected (${device.state})` : `NOT connected (${device.state})`);
+  set(
+    "st-state",
+    device.connected ? `connected (${device.state})` : `NOT connected (${device.state})`,
+  );
   set("st-mode", device.mode === "emulator" ? "emulated arm" : "serial");
   set("st-url", device.url ?? "—");
   set("st-serial", device.serial ?? "—");
@@ -52,7 +55,9 @@ function renderPoint(point) {
 function eventRow(message) {
   const when = new Date((message.host_time || Date.now() / 1000) * 1000).toLocaleTimeString();
   if (message.type === "trigger") {
-    const where = message.session_id ? `session ${message.session_id}, point ${message.point_id}` : "no open session";
+    const where = message.session_id
+      ? `session ${message.session_id}, point ${message.point_id}`
+      : "no open session";
     return h(
       "li",
       { className: "event trigger" },
@@ -63,9 +68,15 @@ function eventRow(message) {
   }
   const pressed = [];
   for (let bit = 0; bit < 8; bit += 1) {
-    if (message.changed & (1 << bit)) pressed.push(`button ${bit + 1} ${message.buttons & (1 << bit) ? "pressed" : "released"}`);
+    if (message.changed & (1 << bit))
+      pressed.push(`button ${bit + 1} ${message.buttons & (1 << bit) ? "pressed" : "released"}`);
   }
-  return h("li", { className: "event button" }, h("strong", {}, "Buttons"), ` at ${when}: ${pressed.join(", ")}`);
+  return h(
+    "li",
+    { className: "event button" },
+    h("strong", {}, "Buttons"),
+    ` at ${when}: ${pressed.join(", ")}`,
+  );
 }
 
 async function renderActive(box, id) {
@@ -74,7 +85,13 @@ async function renderActive(box, id) {
   const record = await get(`v1/parameters/${id}`);
   clear(
     box,
-    h("p", {}, `Set ${record.id}, from ${record.source}`, record.calibration_id ? ` (calibration ${record.calibration_id})` : "", `, created ${time(record.created)}.`),
+    h(
+      "p",
+      {},
+      `Set ${record.id}, from ${record.source}`,
+      record.calibration_id ? ` (calibration ${record.calibration_id})` : "",
+      `, created ${time(record.created)}.`,
+    ),
     record.notes ? h("p", { className: "hint" }, record.notes) : null,
     h("p", {}, h("a", { href: "#calibration" }, "History and roll back…")),
   );
@@ -84,13 +101,20 @@ function emulatorPanel() {
   const inputs = [];
   const row = h("div", { className: "joints" });
   for (let i = 1; i <= 6; i += 1) {
-    const { row: cell, input } = field(`q${i} (°)`, { type: "number", step: "any", value: "0", id: `emu-q${i}` });
+    const { row: cell, input } = field(`q${i} (°)`, {
+      type: "number",
+      step: "any",
+      value: "0",
+      id: `emu-q${i}`,
+    });
     inputs.push(input);
     row.append(cell);
   }
   const move = h("button", { type: "button", id: "emu-move" }, "Move emulated arm");
   move.addEventListener("click", () =>
-    busy(move, () => post("v1/emulator/pose", { q_deg: inputs.map((input) => Number(input.value)) })),
+    busy(move, () =>
+      post("v1/emulator/pose", { q_deg: inputs.map((input) => Number(input.value)) }),
+    ),
   );
   const trigger = h("button", { type: "button", id: "emu-trigger" }, "Fire probe trigger");
   trigger.addEventListener("click", () => busy(trigger, () => post("v1/emulator/trigger")));
@@ -98,7 +122,11 @@ function emulatorPanel() {
     "article",
     { className: "card", id: "emulator-card" },
     h("h2", {}, "Emulated arm"),
-    h("p", { className: "hint" }, "No arm attached: the daemon runs an emulated arm. Pose it and press its probe here."),
+    h(
+      "p",
+      { className: "hint" },
+      "No arm attached: the daemon runs an emulated arm. Pose it and press its probe here.",
+    ),
     row,
     h("div", { className: "actions" }, move, trigger),
   );
@@ -115,18 +143,51 @@ export const statusScreen = {
       h(
         "div",
         { className: "grid" },
-        h("article", { className: "card" }, h("h2", {}, "Link"), definitions([
-          ["State", "st-state"], ["Connected to", "st-mode"], ["Device", "st-url"], ["Serial number", "st-serial"],
-          ["Firmware", "st-firmware"], ["Protocol", "st-protocol"],
-        ])),
-        h("article", { className: "card" }, h("h2", {}, "Counters"), definitions([
-          ["Frames received", "st-frames"], ["CRC errors", "st-crc"], ["Sequence gaps", "st-gaps"],
-          ["Reconnects", "st-reconnects"], ["Frame rate", "st-rate"], ["Active parameter set", "st-active"],
-        ])),
-        h("article", { className: "card" }, h("h2", {}, "Live point"), h("p", { className: "hint" }, "Stream: ", streamState),
-          definitions([["x", "pt-x"], ["y", "pt-y"], ["z", "pt-z"], ["Sequence", "pt-seq"], ["Parameter set", "pt-set"]])),
-        h("article", { className: "card" }, h("h2", {}, "Joint angles"),
-          definitions([1, 2, 3, 4, 5, 6].map((i) => [`q${i}`, `pt-q${i}`]))),
+        h(
+          "article",
+          { className: "card" },
+          h("h2", {}, "Link"),
+          definitions([
+            ["State", "st-state"],
+            ["Connected to", "st-mode"],
+            ["Device", "st-url"],
+            ["Serial number", "st-serial"],
+            ["Firmware", "st-firmware"],
+            ["Protocol", "st-protocol"],
+          ]),
+        ),
+        h(
+          "article",
+          { className: "card" },
+          h("h2", {}, "Counters"),
+          definitions([
+            ["Frames received", "st-frames"],
+            ["CRC errors", "st-crc"],
+            ["Sequence gaps", "st-gaps"],
+            ["Reconnects", "st-reconnects"],
+            ["Frame rate", "st-rate"],
+            ["Active parameter set", "st-active"],
+          ]),
+        ),
+        h(
+          "article",
+          { className: "card" },
+          h("h2", {}, "Live point"),
+          h("p", { className: "hint" }, "Stream: ", streamState),
+          definitions([
+            ["x", "pt-x"],
+            ["y", "pt-y"],
+            ["z", "pt-z"],
+            ["Sequence", "pt-seq"],
+            ["Parameter set", "pt-set"],
+          ]),
+        ),
+        h(
+          "article",
+          { className: "card" },
+          h("h2", {}, "Joint angles"),
+          definitions([1, 2, 3, 4, 5, 6].map((i) => [`q${i}`, `pt-q${i}`])),
+        ),
         h("article", { className: "card" }, h("h2", {}, "Active parameter set"), active),
         h("article", { className: "card wide" }, h("h2", {}, "Triggers and buttons"), events),
       ),
@@ -163,7 +224,8 @@ export const statusScreen = {
     stream.on("button", log);
     onDevice((device) => {
       renderDevice(device);
-      if (device.active_parameter_set_id) renderActive(active, device.active_parameter_set_id).catch(() => {});
+      if (device.active_parameter_set_id)
+        renderActive(active, device.active_parameter_set_id).catch(() => {});
       if (isEmulator() && !emulatorSlot.firstChild) emulatorSlot.append(emulatorPanel());
     });
   },

@@ -23,9 +23,12 @@ export function toast(message, kind = "error") {
   el.setAttribute("role", kind === "error" ? "alert" : "status");
   el.hidden = false;
   clearTimeout(toastTimer);
-  toastTimer = setTimeout(() => {
-    el.hidden = true;
-  }, kind === "error" ? 10000 : 4000);
+  toastTimer = setTimeout(
+    () => {
+      el.hidden = true;
+    },
+    kind === "error" ? 10000 : 4000,
+  );
 }
 
 /** Run `action` with the button disabled; errors are shown, not thrown. */
