@@ -37,6 +37,14 @@ function frame({ width, height, bottom, title, description, y }) {
   return { svg, plotH };
 }
 
+/** Powers of ten from 10^lo to 10^hi, at most about seven of them, so the labels never touch. */
+function decades(lo, hi) {
+  const step = Math.max(1, Math.ceil((hi - lo) / 6));
+  const ticks = [];
+  for (let e = hi; e >= lo; e -= step) ticks.unshift(10 ** e);
+  return ticks;
+}
+
 function scale(values, log) {
   const positive = values.filter((v) => v > 0);
   if (log && positive.length) {
@@ -45,7 +53,7 @@ function scale(values, log) {
     const top = hi === lo ? hi + 1 : hi;
     return {
       at: (v) => (v > 0 ? (Math.log10(v) - lo) / (top - lo) : 0),
-      ticks: Array.from({ length: top - lo + 1 }, (_, i) => 10 ** (lo + i)),
+      ticks: decades(lo, top),
     };
   }
   const max = Math.max(...values, 0) || 1;

@@ -74,6 +74,30 @@ export function correlations(covariance, count = 5) {
   return pairs.sort((p, q) => Math.abs(q.r) - Math.abs(p.r)).slice(0, count);
 }
 
+/** Identifiability at a glance: a value near zero is a combination the data cannot see. */
+function singularValues(report) {
+  const values = report.singular_values || [];
+  if (!values.length) return null;
+  return h(
+    "div",
+    { id: "calib-singular" },
+    groupedBars({
+      title: "Singular values of the scaled Jacobian (largest first)",
+      groups: values.map((_, i) => String(i + 1)),
+      series: [{ name: "σ", className: "after", values }],
+      unit: "",
+    }),
+    h(
+      "p",
+      { className: "hint" },
+      `Dimensionless; ${report.rank} of ${values.length} are above the rank tolerance` +
+        (report.sensitivity === undefined
+          ? "."
+          : `; the weakest identified combination is ${num(report.sensitivity, 3)}.`),
+    ),
+  );
+}
+
 function warnings(report) {
   const items = (report.warnings || []).map((w) =>
     h(
@@ -115,6 +139,7 @@ function warnings(report) {
         : h("p", { id: "calib-warnings" }, "No warnings."),
     h("h4", {}, "What the data can and cannot determine"),
     h("ul", { className: "notes" }, structure, fixed, correlated),
+    singularValues(report),
   ];
 }
 
