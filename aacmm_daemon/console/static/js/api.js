@@ -25,6 +25,12 @@ export function forgetToken() {
 export function askToken(message) {
   const dialog = byId("token-dialog");
   const input = byId("token-input");
+  if (dialog.open) {
+    // Another request is asking already: share its answer.
+    return new Promise((resolve) => {
+      dialog.addEventListener("close", () => resolve(token()), { once: true });
+    });
+  }
   byId("token-reason").textContent = message;
   input.value = "";
   return new Promise((resolve) => {
