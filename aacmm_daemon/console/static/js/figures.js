@@ -82,33 +82,38 @@ function spat(result, mpe, notes) {
   };
 }
 
+/** A figure against the MPE: label, value, MPE, PASS/FAIL (MPE and verdict left blank when
+ * undefined: a figure no MPE applies to). */
+function mpeRow(label, id, value, mpe, pass) {
+  return h(
+    "tr",
+    {},
+    h("th", { scope: "row" }, label),
+    cell(id, value),
+    h("td", { className: "num" }, mpe === undefined ? "" : mm(mpe)),
+    h("td", {}, pass === undefined ? "" : verdict(pass)),
+  );
+}
+
+function mpeTable(id, rows) {
+  return table(["Figure", "Value", "MPE", "Result"], rows, { className: "figures", id });
+}
+
 function sphere(result, mpe) {
   const passes = [judged(result.p_size_mm, mpe), judged(result.p_form_mm, mpe)];
-  const rows = [
-    h(
-      "tr",
-      {},
-      h("th", { scope: "row" }, "P_Size (fitted − calibrated diameter)"),
-      cell("fig-p-size", result.p_size_mm),
-      h("td", { className: "num" }, mm(mpe)),
-      h("td", {}, verdict(passes[0])),
-    ),
-    h(
-      "tr",
-      {},
-      h("th", { scope: "row" }, "P_Form (radial range)"),
-      cell("fig-p-form", result.p_form_mm),
-      h("td", { className: "num" }, mm(mpe)),
-      h("td", {}, verdict(passes[1])),
-    ),
-  ];
   return {
     passes,
     body: [
-      table(["Figure", "Value", "MPE", "Result"], rows, {
-        className: "figures",
-        id: "sphere-table",
-      }),
+      mpeTable("sphere-table", [
+        mpeRow(
+          "P_Size (fitted − calibrated diameter)",
+          "fig-p-size",
+          result.p_size_mm,
+          mpe,
+          passes[0],
+        ),
+        mpeRow("P_Form (radial range)", "fig-p-form", result.p_form_mm, mpe, passes[1]),
+      ]),
       h(
         "p",
         {},
@@ -134,28 +139,16 @@ function length(result, mpe) {
   return {
     passes,
     body: [
-      table(
-        ["Figure", "Value", "MPE", "Result"],
-        [
-          h(
-            "tr",
-            {},
-            h("th", { scope: "row" }, "E_Uni (largest length error)"),
-            cell("fig-e-uni", result.max_abs_error_mm),
-            h("td", { className: "num" }, mm(mpe)),
-            h("td", {}, verdict(passes[0])),
-          ),
-          h(
-            "tr",
-            {},
-            h("th", { scope: "row" }, "Error range"),
-            cell("fig-error-range", result.error_range_mm),
-            h("td", {}, ""),
-            h("td", {}, ""),
-          ),
-        ],
-        { className: "figures", id: "length-table" },
-      ),
+      mpeTable("length-table", [
+        mpeRow(
+          "E_Uni (largest length error)",
+          "fig-e-uni",
+          result.max_abs_error_mm,
+          mpe,
+          passes[0],
+        ),
+        mpeRow("Error range", "fig-error-range", result.error_range_mm),
+      ]),
       table(["Length", "Calibrated", "Measured", "Error", "Result"], rows, {
         className: "figures",
       }),
@@ -165,23 +158,11 @@ function length(result, mpe) {
 
 function location(result, mpe) {
   const passes = [judged(result.l_dia_mm, mpe)];
+  const label = "L_Dia (smallest sphere holding every centre, diameter)";
   return {
     passes,
     body: [
-      table(
-        ["Figure", "Value", "MPE", "Result"],
-        [
-          h(
-            "tr",
-            {},
-            h("th", { scope: "row" }, "L_Dia (smallest sphere holding every centre, diameter)"),
-            cell("fig-l-dia", result.l_dia_mm),
-            h("td", { className: "num" }, mm(mpe)),
-            h("td", {}, verdict(passes[0])),
-          ),
-        ],
-        { className: "figures", id: "location-table" },
-      ),
+      mpeTable("location-table", [mpeRow(label, "fig-l-dia", result.l_dia_mm, mpe, passes[0])]),
       h("p", {}, `${result.count} articulations.`),
     ],
   };
