@@ -5,6 +5,8 @@ API's, activation with confirmation, then a roll back from the history."""
 from __future__ import annotations
 
 import httpx
+import numpy as np
+from api_helpers import move_to, truth
 from browser import Page
 from shown import mm, number
 
@@ -107,3 +109,49 @@ def test_guided_reference_point_calibration(page: Page, http: httpx.Client) -> N
         bars = page.driver.find_elements("css selector", "#calib-points svg rect.bar")
         assert len(bars) == 20
         assert "Computed by the console" in page.text("#calib-points")
+
+
+def reference_session(http: httpx.Client, name: str, seed: int, count: int, noise_mm: float) -> int:
+    """A reference session recorded over HTTP (the setup, not the subject, of the test)."""
+    session_id = http.post("/v1/sessions", json={"name": name, "kind": "reference"}).json()["id"]
+    rng = np.random.default_rng(seed)
+    for q in rng.uniform(-150.0, 150.0, size=(count, 6)).tolist():
+        move_to(http, q)
+        reference = [t + rng.normal(0.0, noise_mm) for t in truth(http)]
+        captured = http.post(f"/v1/sessions/{session_id}/points", json={"reference_mm": reference})
+        assert captured.status_code == 201, captured.text
+    return session_id
+
+
+def test_a_worse_set_is_activated_only_after_a_second_confirmation(
+    page: Page, http: httpx.Client
+) -> None:
+    validation = reference_session(http, "validation", 7, 12, 0.0)
+    good = reference_session(http, "good references", 8, 30, 0.0)
+    body = {"session_id": good, "validation_session_id": validation}
+    good_report = http.post("/v1/calibrations", json=body).json()
+    assert http.post(f"/v1/calibrations/{good_report['id']}/activate").status_code == 200
+    noisy = reference_session(http, "noisy references", 9, 30, 0.3)
+    body = {"session_id": noisy, "validation_session_id": validation}
+    worse = http.post("/v1/calibrations", json=body).json()
+
+    page.expected_statuses.add(409)  # the refusal is the subject: Chromium logs it
+    page.open("#calibration")
+    page.click(f'button[aria-label="Show calibration {worse["id"]}"]')
+    page.click("#calib-activate")
+    page.click("#confirm-ok")
+    page.wait(lambda d: "Activate it anyway?" in page.text("#confirm-text"))
+    assert "candidate rms" in page.text("#confirm-text")
+    page.click("#confirm-cancel")
+    page.visible("#calib-activate")
+    assert http.get("/v1/parameters/active").json()["id"] == good_report["parameter_set_id"]
+
+    page.click("#calib-activate")
+    page.click("#confirm-ok")
+    page.wait(lambda d: "Activate it anyway?" in page.text("#confirm-text"))
+    page.click("#confirm-ok")
+    page.wait(lambda d: page.text("#calib-activate") == "This set is active")
+    assert http.get("/v1/parameters/active").json()["id"] == worse["parameter_set_id"]
+    page.click(f"#param-activate-{good_report['parameter_set_id']}")
+    page.click("#confirm-ok")
+    page.wait(lambda d: "● active" in history_row(page, good_report["parameter_set_id"]))
