@@ -12,7 +12,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from aacmm_daemon.kinematics.joint_angles import JointAngles
 from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
+from aacmm_daemon.kinematics.thermal import effective_lengths
 
 _CHUNK = 4096
 
@@ -20,28 +22,37 @@ _CHUNK = 4096
 class ForwardModel:
     """A parameter set compiled into the constants the inner loops need."""
 
-    __slots__ = ("_a", "_ca", "_d", "_probe", "_sa", "_theta", "parameters")
+    __slots__ = ("_a", "_angles", "_ca", "_d", "_probe", "_sa", "_theta", "parameters")
 
     def __init__(self, parameters: ParameterSet) -> None:
         self.parameters = parameters
         alpha = [math.radians(v) for v in parameters.alpha_deg]
-        self._a = list(parameters.a_mm)
-        self._d = list(parameters.d_mm)
+        a, d, probe = effective_lengths(parameters)  # thermal expansion: once, not per pose
+        self._a = list(a)
+        self._d = list(d)
         self._theta = [math.radians(v) for v in parameters.theta_deg]
         self._ca = [math.cos(v) for v in alpha]
         self._sa = [math.sin(v) for v in alpha]
-        self._probe = tuple(parameters.probe_mm)
+        self._probe = tuple(probe)
+        angles = JointAngles(parameters, self._a, self._d, self._ca, self._sa, self._probe)
+        self._angles = angles if angles.active else None
 
     def point_deg(self, q_deg: Sequence[float]) -> tuple[float, float, float]:
         """One pose, in pure Python: cheaper than numpy's per-call overhead for a single frame."""
-        x, y, z = self._probe
         cos, sin, rad = math.cos, math.sin, math.radians
+        q = [rad(v) for v in q_deg]
+        if self._angles is not None:
+            turned = self._angles.one(q)
+            if turned is None:
+                return tuple(float(v) for v in self.points_rad(np.array([q]))[0])  # type: ignore[return-value]
+            q = turned
+        x, y, z = self._probe
         for i in range(JOINTS - 1, -1, -1):
             ca, sa = self._ca[i], self._sa[i]
             wx = x + self._a[i]
             wy = ca * y - sa * z
             z = sa * y + ca * z + self._d[i]
-            phi = rad(q_deg[i]) + self._theta[i]
+            phi = q[i] + self._theta[i]
             c, s = cos(phi), sin(phi)
             x = c * wx - s * wy
             y = s * wx + c * wy
@@ -60,8 +71,11 @@ class ForwardModel:
         return result
 
     def _chunk(self, q: np.ndarray) -> np.ndarray:
-        phi = q.T + np.asarray(self._theta)[:, None]
-        cos, sin = np.cos(phi), np.sin(phi)
+        if self._angles is None:
+            phi = q.T + np.asarray(self._theta)[:, None]
+            cos, sin = np.cos(phi), np.sin(phi)
+        else:
+            cos, sin = self._angles.cos_sin(q)
         m = q.shape[0]
         xyz = np.empty((3, m))
         x, y, z = xyz
@@ -112,8 +126,13 @@ def probe_points(
 
 
 def joint_transforms(parameters: ParameterSet, q_deg: np.ndarray) -> np.ndarray:
-    """(N, 6, 4, 4): each joint's T_{i-1,i}, for callers that need frames (Jacobians, IK)."""
+    """(N, 6, 4, 4): each joint's T_{i-1,i}, for callers that need frames (Jacobians, IK).
+
+    With error-model blocks: at the set's temperatures and through the angles turned."""
     q = np.radians(_as_poses(q_deg))
+    if parameters.terms.harmonics is not None or parameters.terms.compliance is not None:
+        q = _turned_angles(parameters, q)
+    a_mm, d_mm, _ = effective_lengths(parameters)
     n = q.shape[0]
     phi = q + np.radians(parameters.theta_deg)
     alpha = np.radians(parameters.alpha_deg)
@@ -123,9 +142,9 @@ def joint_transforms(parameters: ParameterSet, q_deg: np.ndarray) -> np.ndarray:
     t[..., 0, 0], t[..., 0, 1], t[..., 0, 2] = c, -s * ca, s * sa
     t[..., 1, 0], t[..., 1, 1], t[..., 1, 2] = s, c * ca, -c * sa
     t[..., 2, 1], t[..., 2, 2] = sa, ca
-    t[..., 0, 3] = np.asarray(parameters.a_mm) * c
-    t[..., 1, 3] = np.asarray(parameters.a_mm) * s
-    t[..., 2, 3] = parameters.d_mm
+    t[..., 0, 3] = np.asarray(a_mm) * c
+    t[..., 1, 3] = np.asarray(a_mm) * s
+    t[..., 2, 3] = d_mm
     t[..., 3, 3] = 1.0
     return t
 
@@ -139,5 +158,13 @@ def probe_poses(
     for i in range(1, JOINTS):
         pose = pose @ t[:, i]
     pose = pose.copy()
-    pose[:, :3, 3] += pose[:, :3, :3] @ np.asarray(parameters.probe_mm)
+    pose[:, :3, 3] += pose[:, :3, :3] @ np.asarray(effective_lengths(parameters)[2])
     return pose
+
+
+def _turned_angles(parameters: ParameterSet, q_rad: np.ndarray) -> np.ndarray:
+    """(N, 6) radians the joints turn through, harmonics and gravity deflection included."""
+    a, d, probe = effective_lengths(parameters)
+    alpha = np.radians(parameters.alpha_deg)
+    angles = JointAngles(parameters, a, d, np.cos(alpha), np.sin(alpha), probe)
+    return angles.details(q_rad)[0]

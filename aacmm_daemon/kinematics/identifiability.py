@@ -65,13 +65,15 @@ from typing import Any
 
 import numpy as np
 
+from aacmm_daemon.kinematics.error_model import EXTENSION_NAMES
 from aacmm_daemon.kinematics.errors import CalibrationError
-from aacmm_daemon.kinematics.jacobian import INDEX, internal_vector, point_jacobian
+from aacmm_daemon.kinematics.jacobian import column_index
+from aacmm_daemon.kinematics.model_jacobian import model_jacobian
 from aacmm_daemon.kinematics.parameters import (
     PAPER_PARAMETERS,
-    PARAMETER_NAMES,
     ParameterSet,
     is_angle,
+    is_parameter,
 )
 
 RANK_TOLERANCE = 1e-10
@@ -88,11 +90,17 @@ PRIORITY: tuple[str, ...] = (
     "probe_z",
     *(f"theta{i}" for i in range(1, 7)),
     *(f"alpha{i}" for i in range(1, 7)),
+    *EXTENSION_NAMES,
 )
+"""Error-model terms (error_model.py) come last: DH parameters are preferred, and a term that
+only repeats what they already do (joint 6's harmonics against the probe offset, a CTE at one
+temperature against its lengths) is the one fixed."""
 
 
 def unit_of(name: str) -> str:
     """Internal unit of a parameter: angles in rad, everything else (nuisance included) in mm."""
+    if name in EXTENSION_NAMES and not is_angle(name):
+        return "urad/N·m" if name.startswith("k") else "ppm/K"
     return "rad" if is_angle(name) else "mm"
 
 
@@ -153,7 +161,7 @@ class Identifiability:
 
 def priority_order(names: Sequence[str]) -> list[str]:
     """Nuisance parameters (any name that is not a geometric parameter) first, then PRIORITY."""
-    nuisance = [n for n in names if n not in INDEX]
+    nuisance = [n for n in names if not is_parameter(n)]
     return nuisance + [n for n in PRIORITY if n in names]
 
 
@@ -268,9 +276,10 @@ def generic_poses() -> np.ndarray:
 
 
 def reference_jacobian(parameters: ParameterSet, q_deg: np.ndarray) -> np.ndarray:
-    """(3N, 27) Jacobian of probe points in internal units, rows component-major."""
-    _, jac = point_jacobian(internal_vector(parameters), np.radians(q_deg))
-    return jac.reshape(len(PARAMETER_NAMES), -1).T
+    """(3N, K) Jacobian of probe points over `parameters.names`, internal units, rows
+    component-major."""
+    _, jac = model_jacobian(parameters, np.radians(q_deg))
+    return jac.reshape(jac.shape[0], -1).T
 
 
 def analyse_identifiability(
@@ -279,15 +288,16 @@ def analyse_identifiability(
     free: Sequence[str] = PAPER_PARAMETERS,
 ) -> Identifiability:
     """Identifiability of `free` from reference points at `q_deg` (default: generic poses)."""
-    unknown = [n for n in free if n not in INDEX]
+    index = column_index(parameters)
+    unknown = [n for n in free if n not in index]
     if unknown:
         raise CalibrationError(
-            f"unknown parameter names: {', '.join(unknown)}; known names are a1..a6, d1..d6, "
-            "theta1..theta6, alpha1..alpha6, probe_x, probe_y, probe_z"
+            f"unknown parameter names: {', '.join(unknown)}; known names are "
+            f"{', '.join(parameters.names)}"
         )
     poses = generic_poses() if q_deg is None else np.asarray(q_deg, dtype=float)
     jacobian = reference_jacobian(parameters, poses)
-    return analyse_matrix(without_rounding(jacobian)[:, [INDEX[n] for n in free]], free)
+    return analyse_matrix(without_rounding(jacobian)[:, [index[n] for n in free]], free)
 
 
 def reduced_singular_values(jacobian: np.ndarray, nuisance: int) -> np.ndarray:
@@ -339,14 +349,14 @@ def check_conditioning(
     combination = ", ".join(f"{n} {direction[n]:+.2f}" for n in leading)
     others = f" (together with {', '.join(leading[1:])})" if len(leading) > 1 else ""
     hold = f"leave {leading[0]} out of the free parameters to hold it at its nominal value"
-    artefacts = sorted({n.rsplit(".", 1)[0] for n in leading if n not in INDEX})
+    artefacts = sorted({n.rsplit(".", 1)[0] for n in leading if not is_parameter(n)})
     if artefacts:
         hold = f"touch {', '.join(map(repr, artefacts))} in more, clearly different articulations"
     if generic:
         subject = "the nominal geometry itself cannot separate"
         remedy = f"no choice of poses helps (e.g. two almost parallel joint axes): {hold}"
     else:
-        joints = sorted({n[-1] for n in leading if n in INDEX and n[-1].isdigit()})
+        joints = sorted({n[-1] for n in leading if is_parameter(n) and n[-1].isdigit()})
         move = f"move joint(s) {', '.join(joints)} through a wider range" if joints else "differ"
         subject = "the poses cannot identify"
         remedy = f"add poses that {move}, or {hold}"

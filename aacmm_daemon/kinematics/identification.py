@@ -36,6 +36,7 @@ from aacmm_daemon.kinematics.block_stack import (
     stack,
     states,
 )
+from aacmm_daemon.kinematics.error_model import ErrorModelError, model_label, parse_model
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.identifiability import (
     Dependency,
@@ -43,14 +44,14 @@ from aacmm_daemon.kinematics.identifiability import (
     reduced_singular_values,
     without_rounding,
 )
-from aacmm_daemon.kinematics.jacobian import INDEX
+from aacmm_daemon.kinematics.jacobian import column_index
 from aacmm_daemon.kinematics.observation_set import DEFAULT_UNCERTAINTY_MM, ObservationSet
 from aacmm_daemon.kinematics.observations import ObservationBlock, ReferencePoints, minimum_poses
 from aacmm_daemon.kinematics.parameters import (
     PAPER_PARAMETERS,
-    PARAMETER_NAMES,
     ParameterSet,
     is_angle,
+    is_parameter,
 )
 from aacmm_daemon.kinematics.report import report_dict
 from aacmm_daemon.kinematics.solver import MAX_ITERATIONS, Solution, solve
@@ -96,24 +97,36 @@ class IdentificationResult:
         return report_dict(self)
 
 
-def _free_names(free: Sequence[str] | str | None) -> tuple[str, ...]:
+def _free_names(free: Sequence[str] | str | None, nominal: ParameterSet) -> tuple[str, ...]:
+    """The free list (default: the paper's 25 and every term of the set's blocks)."""
     if free is None:
-        names: tuple[str, ...] = PAPER_PARAMETERS
+        names: tuple[str, ...] = (*PAPER_PARAMETERS, *nominal.terms.names)
     elif isinstance(free, str):
         names = tuple(n.strip() for n in free.split(",") if n.strip())
     else:
         names = tuple(free)
-    unknown = [n for n in names if n not in INDEX]
+    index = column_index(nominal)
+    unknown = [n for n in names if n not in index]
     if unknown:
         raise CalibrationError(
             f"unknown parameter name(s) in the free list: {', '.join(map(repr, unknown))}; "
-            "known names are a1..a6, d1..d6, theta1..theta6, alpha1..alpha6, "
-            "probe_x, probe_y, probe_z"
+            f"known names for model {model_label(nominal.terms.blocks)} are "
+            f"{', '.join(nominal.names)}"
         )
     if not names:
         raise CalibrationError("the free list is empty: name at least one parameter to identify")
     chosen = set(names)
-    return tuple(n for n in PARAMETER_NAMES if n in chosen)
+    return tuple(n for n in nominal.names if n in chosen)
+
+
+def with_model(nominal: ParameterSet, model: str | Sequence[str] | None) -> ParameterSet:
+    """The nominal with the blocks of `model` ("dh+harmonics+compliance"...) present."""
+    if model is None:
+        return nominal
+    try:
+        return nominal.with_blocks(parse_model(model))
+    except ErrorModelError as exc:
+        raise CalibrationError(str(exc)) from None
 
 
 @dataclass(frozen=True)
@@ -216,7 +229,7 @@ def uncertainties(
     covariance = variance * np.linalg.inv(solution.normal)
     spread = np.sqrt(np.diag(covariance)) / solution.scales[: len(unknowns)]
     values = {
-        name: float(math.degrees(u) if name in INDEX and is_angle(name) else u)
+        name: float(math.degrees(u) if is_parameter(name) and is_angle(name) else u)
         for name, u in zip(unknowns, spread, strict=True)
     }
     return values, math.sqrt(variance)
@@ -239,7 +252,8 @@ def _singular_values(
 ) -> tuple[float, ...]:
     """Of the free columns at the solution, with the artefact positions projected out."""
     arm, own = stack([b.linearise(parameters, n) for b, n in zip(blocks, nuisance, strict=True)])
-    jacobian = np.hstack([own, without_rounding(arm)[:, [INDEX[n] for n in names]]])
+    index = column_index(parameters)
+    jacobian = np.hstack([own, without_rounding(arm)[:, [index[n] for n in names]]])
     return tuple(float(s) for s in reduced_singular_values(jacobian, own.shape[1]))
 
 
@@ -265,6 +279,7 @@ def identify(
     validation: tuple[object, object] | ObservationSet | Mapping[str, Any] | None = None,
     weights: object = None,
     max_iterations: int = MAX_ITERATIONS,
+    model: str | Sequence[str] | None = None,
 ) -> IdentificationResult:
     """Identify the arm's geometry from reference points or an observation set of any kinds.
 
@@ -274,7 +289,9 @@ def identify(
     those the data cannot determine are fixed at `nominal` and reported with the reason.
     `validation` — (q_deg, reference_mm) or an observation set — is checked, not fitted.
     """
-    names = _free_names(free)
+    nominal = with_model(nominal, model)
+    index = column_index(nominal)
+    names = _free_names(free, nominal)
     data = _data(q_deg, reference_mm, observations, weights)
     blocks = data.blocks
     _check_counts(data, names)
@@ -287,7 +304,7 @@ def identify(
     start = [b.linearise(nominal, n) for b, n in zip(blocks, start_nuisance, strict=True)]
     arm, own = stack(start)
     sensitivity = check_conditioning(
-        np.hstack([own, without_rounding(arm)[:, [INDEX[n] for n in kept]]]),
+        np.hstack([own, without_rounding(arm)[:, [index[n] for n in kept]]]),
         [*artefact_names, *kept],
         generic=False,
         note=_still_joints(all_poses(blocks)),
@@ -295,7 +312,7 @@ def identify(
     solution = solve(
         blocks,
         nominal,
-        [INDEX[n] for n in kept],
+        [index[n] for n in kept],
         initial=start,
         nuisance=start_nuisance,
         max_iterations=max_iterations,

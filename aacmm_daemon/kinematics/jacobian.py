@@ -34,15 +34,36 @@ _TO_INTERNAL = np.where(ANGLE_MASK, math.pi / 180.0, 1.0)
 INDEX = {name: i for i, name in enumerate(PARAMETER_NAMES)}
 
 
+def to_internal(names: Sequence[str]) -> np.ndarray:
+    """Factor from external to internal units per name: pi/180 for angles, else 1."""
+    return np.array([math.pi / 180.0 if is_angle(n) else 1.0 for n in names])
+
+
+def column_index(parameters: ParameterSet) -> dict[str, int]:
+    """Name -> column of this set's Jacobian and internal vector (27 DH, then block terms)."""
+    return {name: i for i, name in enumerate(parameters.names)}
+
+
 def internal_vector(parameters: ParameterSet) -> np.ndarray:
-    """The 27 parameters in PARAMETER_NAMES order, lengths in mm and angles in radians."""
+    """The parameters in `parameters.names` order (PARAMETER_NAMES, then the blocks' terms),
+    lengths in mm and angles in radians."""
     p = parameters
-    return np.array(p.a_mm + p.d_mm + p.theta_deg + p.alpha_deg + p.probe_mm) * _TO_INTERNAL
+    dh = np.array(p.a_mm + p.d_mm + p.theta_deg + p.alpha_deg + p.probe_mm) * _TO_INTERNAL
+    extra = p.terms.names
+    if not extra:
+        return dh
+    return np.concatenate([dh, p.values(extra) * to_internal(extra)])
 
 
 def from_internal(base: ParameterSet, vector: np.ndarray) -> ParameterSet:
-    """A parameter set from a 27-vector in internal units, keeping `base`'s extras."""
-    external = np.asarray(vector, dtype=float) / _TO_INTERNAL
+    """A parameter set from a vector in internal units, keeping `base`'s extras and blocks."""
+    full = np.asarray(vector, dtype=float)
+    external = full[:PARAMETER_COUNT] / _TO_INTERNAL
+    extra = base.terms.names
+    terms = base.terms
+    if extra:
+        values = full[PARAMETER_COUNT:] / to_internal(extra)
+        terms = terms.with_values(dict(zip(extra, values.tolist(), strict=True)))
     return ParameterSet(
         a_mm=tuple(external[_A:_D]),
         d_mm=tuple(external[_D:_THETA]),
@@ -50,6 +71,7 @@ def from_internal(base: ParameterSet, vector: np.ndarray) -> ParameterSet:
         alpha_deg=tuple(external[_ALPHA:_PROBE]),
         probe_mm=tuple(external[_PROBE:]),
         extras=base.extras,
+        terms=terms,
     )
 
 
@@ -109,11 +131,16 @@ def probe_jacobian(
     q_deg: np.ndarray | Sequence[Sequence[float]],
     names: Sequence[str] = PARAMETER_NAMES,
 ) -> np.ndarray:
-    """(N, 6) degrees -> (N, 3, len(names)): dP/dparameter in mm per mm and mm per DEGREE."""
-    unknown = [n for n in names if n not in INDEX]
+    """(N, 6) degrees -> (N, 3, len(names)): dP/dparameter in mm per mm and mm per DEGREE.
+
+    Names may be any of `parameters.names` (block terms per their external unit)."""
+    from aacmm_daemon.kinematics.model_jacobian import model_jacobian
+
+    index = column_index(parameters)
+    unknown = [n for n in names if n not in index]
     if unknown:
         raise ValueError(f"unknown parameter names: {', '.join(unknown)}")
     q = np.radians(_as_poses(q_deg))
-    _, jac = point_jacobian(internal_vector(parameters), q)
-    columns = [INDEX[n] for n in names]
-    return np.ascontiguousarray(jac[columns].transpose(2, 1, 0) * _TO_INTERNAL[columns])
+    _, jac = model_jacobian(parameters, q)
+    columns = [index[n] for n in names]
+    return np.ascontiguousarray(jac[columns].transpose(2, 1, 0) * to_internal(names))

@@ -17,7 +17,7 @@ import numpy as np
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.forward import ForwardModel
 from aacmm_daemon.kinematics.identifiability import generic_poses, reference_jacobian
-from aacmm_daemon.kinematics.jacobian import PARAMETER_COUNT, internal_vector, point_jacobian
+from aacmm_daemon.kinematics.model_jacobian import model_jacobian
 from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
 from aacmm_daemon.kinematics.statistics import residual_statistics
 
@@ -216,9 +216,9 @@ class ReferencePoints:
     def linearise(
         self, parameters: ParameterSet, nuisance: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        points, jac = point_jacobian(internal_vector(parameters), self.q_rad)
+        points, jac = model_jacobian(parameters, self.q_rad)
         residuals = points.reshape(-1) - self._reference
-        arm = jac.reshape(PARAMETER_COUNT, -1).T
+        arm = jac.reshape(jac.shape[0], -1).T
         return self._weigh(residuals), self._weigh(arm), np.zeros((self.equations, 0))
 
     def generic_jacobian(

@@ -15,6 +15,15 @@ from typing import Any
 
 import numpy as np
 
+from aacmm_daemon.kinematics.error_model import (
+    BLOCKS,
+    EXTENSION_NAMES,
+    HARMONIC_NAMES,
+    UNITS,
+    ErrorModelError,
+    ErrorTerms,
+)
+
 JOINTS = 6
 ANGLE_KINDS = ("theta", "alpha")
 PROBE_NAMES = ("probe_x", "probe_y", "probe_z")
@@ -26,21 +35,35 @@ PAPER_PARAMETERS: tuple[str, ...] = tuple(n for n in PARAMETER_NAMES if n not in
 _JSON_KEYS = {"a": "a_mm", "d": "d_mm", "theta": "theta_deg", "alpha": "alpha_deg"}
 
 
-class ParameterSetError(ValueError):
+KNOWN_NAMES = (
+    "a1..a6, d1..d6, theta1..theta6, alpha1..alpha6, probe_x, probe_y, probe_z, and with "
+    "their blocks h1_c1..h6_s2 (harmonics), k1..k6 (compliance), cte_link1..cte_link6, "
+    "cte_probe (thermal)"
+)
+
+
+class ParameterSetError(ErrorModelError):
     """A parameter-set document that cannot describe an arm."""
 
 
 def is_angle(name: str) -> bool:
-    """Angles are in degrees externally; everything else is a length in mm."""
-    return name.startswith(ANGLE_KINDS)
+    """Angles are in degrees externally (DH angles and harmonic coefficients)."""
+    return name.startswith(ANGLE_KINDS) or name in HARMONIC_NAMES
+
+
+def is_parameter(name: str) -> bool:
+    """A parameter of the arm (DH or an error-model block), not an artefact's nuisance."""
+    return name in PARAMETER_NAMES or name in EXTENSION_NAMES
+
+
+def external_unit(name: str) -> str:
+    """mm, deg, urad/N·m or ppm/K."""
+    return UNITS.get(name) or ("deg" if is_angle(name) else "mm")
 
 
 def _split(name: str) -> tuple[str, int]:
     if name not in PARAMETER_NAMES:
-        raise ParameterSetError(
-            f"unknown parameter {name!r}; known names are a1..a6, d1..d6, theta1..theta6, "
-            "alpha1..alpha6, probe_x, probe_y, probe_z"
-        )
+        raise ParameterSetError(f"unknown parameter {name!r}; known names are {KNOWN_NAMES}")
     if name in PROBE_NAMES:
         return "probe", PROBE_NAMES.index(name)
     kind = name.rstrip("0123456789")
@@ -66,8 +89,12 @@ class ParameterSet:
     alpha_deg: tuple[float, ...]
     probe_mm: tuple[float, float, float]
     extras: Mapping[str, Any] = field(default_factory=dict, compare=False)
+    terms: ErrorTerms = field(default_factory=ErrorTerms)
+    """The optional error-model blocks (error_model.py); empty for the plain DH model."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.terms, ErrorTerms):
+            raise ParameterSetError("terms: expected ErrorTerms")
         for kind in ("a_mm", "d_mm", "theta_deg", "alpha_deg"):
             values = tuple(getattr(self, kind))
             if len(values) != JOINTS:
@@ -105,7 +132,12 @@ class ParameterSet:
         probe = document.get("probe_mm")
         if not isinstance(probe, Sequence) or isinstance(probe, str) or len(probe) != 3:
             raise ParameterSetError("probe_mm: expected [x, y, z] in mm")
-        extras = {k: v for k, v in document.items() if k not in ("model", "joints", "probe_mm")}
+        own = ("model", "joints", "probe_mm", *BLOCKS)
+        extras = {k: v for k, v in document.items() if k not in own}
+        try:
+            terms = ErrorTerms.from_dict(document)
+        except ErrorModelError as exc:
+            raise ParameterSetError(str(exc)) from None
         return cls(
             a_mm=tuple(columns["a_mm"]),
             d_mm=tuple(columns["d_mm"]),
@@ -113,6 +145,7 @@ class ParameterSet:
             alpha_deg=tuple(columns["alpha_deg"]),
             probe_mm=tuple(_finite(v, f"probe_mm[{i}]") for i, v in enumerate(probe)),
             extras=extras,
+            terms=terms,
         )
 
     @classmethod
@@ -136,9 +169,21 @@ class ParameterSet:
                 self.a_mm, self.d_mm, self.theta_deg, self.alpha_deg, strict=True
             )
         ]
-        return {**self.extras, "model": "dh", "joints": joints, "probe_mm": list(self.probe_mm)}
+        document = {**self.extras, "model": "dh", "joints": joints, "probe_mm": list(self.probe_mm)}
+        return {**document, **self.terms.to_dict()}
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every parameter of this set: the 27 DH ones, then those of its blocks."""
+        return (*PARAMETER_NAMES, *self.terms.names)
+
+    def with_blocks(self, blocks: Sequence[str]) -> ParameterSet:
+        """A copy with the named error-model blocks present (new ones all zero)."""
+        return replace(self, terms=self.terms.with_blocks(blocks))
 
     def value(self, name: str) -> float:
+        if name in EXTENSION_NAMES:
+            return self._term_value(name)
         kind, index = _split(name)
         if kind == "probe":
             return self.probe_mm[index]
@@ -152,7 +197,10 @@ class ParameterSet:
         """A copy with some parameters replaced (mm, degrees)."""
         columns = {key: list(getattr(self, key)) for key in _JSON_KEYS.values()}
         probe = list(self.probe_mm)
+        terms = {n: _finite(v, n) for n, v in updates.items() if n in EXTENSION_NAMES}
         for name, raw in updates.items():
+            if name in terms:
+                continue
             kind, index = _split(name)
             number = _finite(raw, name)
             if kind == "probe":
@@ -166,7 +214,20 @@ class ParameterSet:
             theta_deg=tuple(columns["theta_deg"]),
             alpha_deg=tuple(columns["alpha_deg"]),
             probe_mm=tuple(probe),
+            terms=self._with_terms(terms) if terms else self.terms,
         )
+
+    def _term_value(self, name: str) -> float:
+        try:
+            return self.terms.value(name)
+        except ErrorModelError as exc:
+            raise ParameterSetError(str(exc)) from None
+
+    def _with_terms(self, updates: Mapping[str, float]) -> ErrorTerms:
+        try:
+            return self.terms.with_values(updates)
+        except ErrorModelError as exc:
+            raise ParameterSetError(str(exc)) from None
 
     def with_extras(self, **extras: Any) -> ParameterSet:
         return replace(self, extras={**self.extras, **extras})

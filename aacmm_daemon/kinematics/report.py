@@ -8,12 +8,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+from aacmm_daemon.kinematics.error_model import model_label
 from aacmm_daemon.kinematics.identifiability import (
     PREFERENCE_TOLERANCE,
     RANK_TOLERANCE,
     SENSITIVITY_TOLERANCE,
 )
-from aacmm_daemon.kinematics.parameters import PARAMETER_NAMES, is_angle
+from aacmm_daemon.kinematics.parameters import external_unit
 from aacmm_daemon.kinematics.solver import STEP_TOLERANCE_MM
 from aacmm_daemon.kinematics.statistics import STAT_KEYS
 from aacmm_daemon.kinematics.structure import MOTION_TOLERANCE
@@ -36,16 +37,17 @@ def report_dict(result: IdentificationResult) -> dict[str, Any]:
     table = [
         {
             "name": name,
-            "unit": "deg" if is_angle(name) else "mm",
+            "unit": external_unit(name),
             "role": _role(name, result),
             "nominal": nominal.value(name),
             "identified": identified.value(name),
             "change": identified.value(name) - nominal.value(name),
             "uncertainty": result.uncertainties.get(name),
         }
-        for name in PARAMETER_NAMES
+        for name in identified.names
     ]
     report: dict[str, Any] = {
+        "model": model_label(identified.terms.blocks),
         "parameters": identified.to_dict(),
         "nominal": nominal.to_dict(),
         "free": list(result.free),

@@ -25,7 +25,7 @@ from aacmm_daemon.kinematics.artefacts import (
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.forward import ForwardModel
 from aacmm_daemon.kinematics.generic_artefacts import GENERIC_DISTANCE_PAIRS, generic_seats
-from aacmm_daemon.kinematics.jacobian import PARAMETER_COUNT, internal_vector, point_jacobian
+from aacmm_daemon.kinematics.model_jacobian import model_jacobian
 from aacmm_daemon.kinematics.observations import State
 from aacmm_daemon.kinematics.parameters import ParameterSet
 from aacmm_daemon.kinematics.statistics import axis_statistics, residual_statistics
@@ -104,10 +104,10 @@ class FixedPoints:
         self, parameters: ParameterSet, nuisance: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         seats = self.positions(nuisance)
-        points, jac = point_jacobian(internal_vector(parameters), self.q_rad)
+        points, jac = model_jacobian(parameters, self.q_rad)
         touches = (points - seats[self._seat].T).reshape(-1)
-        arm = np.zeros((self.equations, PARAMETER_COUNT))
-        arm[: 3 * self.poses] = jac.reshape(PARAMETER_COUNT, -1).T
+        arm = np.zeros((self.equations, jac.shape[0]))
+        arm[: 3 * self.poses] = jac.reshape(jac.shape[0], -1).T
         own = np.zeros((self.equations, seats.size))
         own[self._own_index] = -1.0
         span = seats[self._pairs[:, 0]] - seats[self._pairs[:, 1]]

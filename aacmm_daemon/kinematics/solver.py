@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve
 
-from aacmm_daemon.kinematics.jacobian import PARAMETER_COUNT, from_internal, internal_vector
+from aacmm_daemon.kinematics.jacobian import from_internal, internal_vector
 from aacmm_daemon.kinematics.observations import ResidualBlock
 from aacmm_daemon.kinematics.parameters import ParameterSet
 
@@ -74,7 +74,7 @@ class _Problem:
         self.unknowns = len(kept) + sum(n.size for n in self.nuisance)
         self.columns = np.r_[
             np.asarray(kept, dtype=int),
-            PARAMETER_COUNT : PARAMETER_COUNT + self.unknowns - len(kept),
+            self.vector.size : self.vector.size + self.unknowns - len(kept),
         ]
 
     def _moved(self, step: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -108,11 +108,12 @@ class _Problem:
         pieces = given or [
             b.linearise(parameters, n) for b, n in zip(self.blocks, nuisance, strict=True)
         ]
-        size = PARAMETER_COUNT + sum(n.size for n in nuisance)
+        count = self.vector.size  # the arm's columns: 27 DH, then the set's block terms
+        size = count + sum(n.size for n in nuisance)
         normal, gradient, cost = np.zeros((size, size)), np.zeros(size), 0.0
-        column = PARAMETER_COUNT
+        column = count
         for r, arm, own in pieces:
-            columns = np.r_[0:PARAMETER_COUNT, column : column + own.shape[1]]
+            columns = np.r_[0:count, column : column + own.shape[1]]
             jac = np.hstack([arm, own]) if own.shape[1] else arm
             normal[np.ix_(columns, columns)] += jac.T @ jac
             gradient[columns] += jac.T @ r

@@ -19,7 +19,7 @@ from aacmm_daemon.kinematics.artefacts import (
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.forward import ForwardModel
 from aacmm_daemon.kinematics.generic_artefacts import GENERIC_SPHERE_RADIUS_MM, generic_spheres
-from aacmm_daemon.kinematics.jacobian import internal_vector, point_jacobian
+from aacmm_daemon.kinematics.model_jacobian import model_jacobian
 from aacmm_daemon.kinematics.observations import State
 from aacmm_daemon.kinematics.parameters import ParameterSet
 from aacmm_daemon.kinematics.statistics import axis_statistics
@@ -88,7 +88,7 @@ class Spheres:
     def linearise(
         self, parameters: ParameterSet, nuisance: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        points, jac = point_jacobian(internal_vector(parameters), self.q_rad)
+        points, jac = model_jacobian(parameters, self.q_rad)
         radial, normal = self._radial(points.T, nuisance)
         arm = np.einsum("pcn,nc->np", jac, normal)
         own = np.zeros((self.equations, 3 * len(self.spheres)))

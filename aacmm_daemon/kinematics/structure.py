@@ -33,7 +33,7 @@ in the span of the effects when its residual outside it is below 1e-6.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -51,9 +51,9 @@ from aacmm_daemon.kinematics.identifiability import (
     reference_jacobian,
     without_rounding,
 )
-from aacmm_daemon.kinematics.jacobian import INDEX
+from aacmm_daemon.kinematics.jacobian import column_index
 from aacmm_daemon.kinematics.observations import ResidualBlock
-from aacmm_daemon.kinematics.parameters import ParameterSet, is_angle
+from aacmm_daemon.kinematics.parameters import ParameterSet, is_angle, is_parameter
 
 MOTION_TOLERANCE = 1e-8
 _SPAN_TOLERANCE = 1e-6
@@ -130,7 +130,7 @@ def _effects(
     """
     geometric = null[-len(names) :] if names else np.zeros((0, null.shape[1]))
     jacobian = reference_jacobian(parameters, generic_poses())
-    effects = jacobian[:, [INDEX[n] for n in names]] @ geometric
+    effects = jacobian[:, [column_index(parameters)[n] for n in names]] @ geometric
     size = np.linalg.norm(null * scales[:, None], axis=0) * np.sqrt(jacobian.shape[0])
     moving = np.linalg.norm(effects, axis=0) > MOTION_TOLERANCE * size
     return effects, moving
@@ -185,7 +185,7 @@ def _dependencies(
     for k, dependency in enumerate(found):
         name = dependency.fixed
         reason = _reason(effects[:, k], motions, unobservable, name) if moving[k] else ""
-        arm = {n: v for n, v in dependency.coefficients.items() if n in INDEX}
+        arm = {n: v for n, v in dependency.coefficients.items() if is_parameter(n)}
         if not reason and len(arm) < len(dependency.coefficients):
             reason = f"moving the artefacts reproduces the effect of {name}"
         result.append(Dependency(name, arm, dependency.group, reason))
@@ -200,13 +200,14 @@ def _analyse(
     arm, own = stack([(values, block_arm, block_own) for block_arm, block_own, values in generic])
     nuisance = [f"#{k}" for k in range(points.size)]
     columns = (*nuisance, *names)
-    jacobian = np.hstack([own, without_rounding(arm)[:, [INDEX[n] for n in names]]])
+    index = column_index(parameters)
+    jacobian = np.hstack([own, without_rounding(arm)[:, [index[n] for n in names]]])
     analysis = analyse_matrix(jacobian, columns)
     null = _null_vectors(analysis.dependencies, columns)
     effects, moving = _effects(parameters, names, null, column_scales(jacobian))
     motions = _motion_effects(parameters)
     unobservable = _unobservable(effects[:, moving], motions)
-    fixed = tuple(n for n in analysis.fixed if n in INDEX)
+    fixed = tuple(n for n in analysis.fixed if is_parameter(n))
     kept = tuple(n for n in names if n not in fixed)
     dependencies = _dependencies(analysis.dependencies, effects, moving, unobservable, motions)
     if not kept:
@@ -238,6 +239,9 @@ def analyse_structure(
 
     Raises CalibrationError when the geometry itself cannot separate two kept parameters.
     """
+    # Generic artefacts are built by DH inverse kinematics: consistent on a rigid arm whose
+    # encoders read true, which has the same structure (error_model.ErrorTerms.structural).
+    parameters = replace(parameters, terms=parameters.terms.structural())
     key = (parameters, tuple(names), tuple(sorted({b.kind for b in blocks})))
     if key not in _STRUCTURES:
         if len(_STRUCTURES) >= _CACHE_SIZE:
