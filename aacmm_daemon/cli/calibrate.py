@@ -39,6 +39,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "probe_x,probe_y)",
     )
     parser.add_argument(
+        "--model",
+        metavar="MODEL",
+        help="error model to identify: dh, dh+harmonics, dh+harmonics+compliance, dh+thermal "
+        "... (default: the blocks of the nominal set)",
+    )
+    parser.add_argument(
+        "--temperatures",
+        metavar="C[,C...]",
+        help="temperatures the observations were taken at, °C: one value for every link, or "
+        "one per sensor of the nominal's thermal block",
+    )
+    parser.add_argument(
         "--probe-only",
         action="store_true",
         help="identify only the probe offset from one cone touched in several articulations",
@@ -73,9 +85,24 @@ def _probe_text(report: dict[str, Any]) -> str:
     )
 
 
+def _temperatures(text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ValueError(
+            f"--temperatures: expected °C values separated by commas, got {text!r}"
+        ) from None
+    if not values or any(not -40.0 <= v <= 85.0 for v in values):
+        raise ValueError(f"--temperatures: expected values between -40 and 85 °C, got {text!r}")
+    return values
+
+
 def _report(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
 
     from aacmm_daemon.kinematics import format_report, identify, identify_probe
+    from aacmm_daemon.kinematics.thermal import at_readings
     from aacmm_daemon.observations_io import read_cone, read_observations, read_parameter_set
 
     nominal = read_parameter_set(args.nominal)
@@ -87,7 +114,14 @@ def _report(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
         return report, _probe_text(report)
     observations = read_observations(args.observations)
     validation = None if args.validation is None else read_observations(args.validation)
-    result = identify(nominal, observations=observations, free=args.free, validation=validation)
+    nominal = at_readings(nominal, _temperatures(args.temperatures))
+    result = identify(
+        nominal,
+        observations=observations,
+        free=args.free,
+        validation=validation,
+        model=args.model,
+    )
     report = result.to_dict()
     return report, format_report(report)
 

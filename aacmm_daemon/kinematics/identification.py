@@ -36,7 +36,12 @@ from aacmm_daemon.kinematics.block_stack import (
     stack,
     states,
 )
-from aacmm_daemon.kinematics.error_model import ErrorModelError, model_label, parse_model
+from aacmm_daemon.kinematics.error_model import (
+    BLOCK_NAMES,
+    ErrorModelError,
+    model_label,
+    parse_model,
+)
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.identifiability import (
     Dependency,
@@ -97,10 +102,12 @@ class IdentificationResult:
         return report_dict(self)
 
 
-def _free_names(free: Sequence[str] | str | None, nominal: ParameterSet) -> tuple[str, ...]:
-    """The free list (default: the paper's 25 and every term of the set's blocks)."""
+def _free_names(
+    free: Sequence[str] | str | None, nominal: ParameterSet, blocks: Sequence[str]
+) -> tuple[str, ...]:
+    """The free list (default: the paper's 25 and every term of the model's blocks)."""
     if free is None:
-        names: tuple[str, ...] = (*PAPER_PARAMETERS, *nominal.terms.names)
+        names: tuple[str, ...] = (*PAPER_PARAMETERS, *(n for b in blocks for n in BLOCK_NAMES[b]))
     elif isinstance(free, str):
         names = tuple(n.strip() for n in free.split(",") if n.strip())
     else:
@@ -119,12 +126,14 @@ def _free_names(free: Sequence[str] | str | None, nominal: ParameterSet) -> tupl
     return tuple(n for n in nominal.names if n in chosen)
 
 
-def with_model(nominal: ParameterSet, model: str | Sequence[str] | None) -> ParameterSet:
-    """The nominal with the blocks of `model` ("dh+harmonics+compliance"...) present."""
+def model_blocks(nominal: ParameterSet, model: str | Sequence[str] | None) -> tuple[str, ...]:
+    """The blocks `model` ("dh+harmonics+compliance"...) identifies; default: the nominal's.
+
+    A block of the nominal outside the model still acts, held at its nominal values."""
     if model is None:
-        return nominal
+        return nominal.terms.blocks
     try:
-        return nominal.with_blocks(parse_model(model))
+        return parse_model(model)
     except ErrorModelError as exc:
         raise CalibrationError(str(exc)) from None
 
@@ -289,9 +298,10 @@ def identify(
     those the data cannot determine are fixed at `nominal` and reported with the reason.
     `validation` — (q_deg, reference_mm) or an observation set — is checked, not fitted.
     """
-    nominal = with_model(nominal, model)
+    blocks = model_blocks(nominal, model)
+    nominal = nominal.with_blocks(blocks)
     index = column_index(nominal)
-    names = _free_names(free, nominal)
+    names = _free_names(free, nominal, blocks)
     data = _data(q_deg, reference_mm, observations, weights)
     blocks = data.blocks
     _check_counts(data, names)

@@ -14,7 +14,7 @@ from aacmm_daemon.kinematics.identifiability import (
     RANK_TOLERANCE,
     SENSITIVITY_TOLERANCE,
 )
-from aacmm_daemon.kinematics.parameters import external_unit
+from aacmm_daemon.kinematics.parameters import ParameterSet, external_unit
 from aacmm_daemon.kinematics.solver import STEP_TOLERANCE_MM
 from aacmm_daemon.kinematics.statistics import STAT_KEYS
 from aacmm_daemon.kinematics.structure import MOTION_TOLERANCE
@@ -29,6 +29,14 @@ def _role(name: str, result: IdentificationResult) -> str:
     if name in result.identified:
         return "identified"
     return "not free"
+
+
+def _temperatures(parameters: ParameterSet) -> list[float] | None:
+    """The link temperatures (°C, links 1..6 and the probe) the data were fitted at."""
+    thermal = parameters.terms.thermal
+    if thermal is None or thermal.temperatures_c is None:
+        return None
+    return list(thermal.temperatures_c)
 
 
 def report_dict(result: IdentificationResult) -> dict[str, Any]:
@@ -48,6 +56,7 @@ def report_dict(result: IdentificationResult) -> dict[str, Any]:
     ]
     report: dict[str, Any] = {
         "model": model_label(identified.terms.blocks),
+        "temperatures_c": _temperatures(nominal),
         "parameters": identified.to_dict(),
         "nominal": nominal.to_dict(),
         "free": list(result.free),

@@ -9,6 +9,7 @@ temperature arrives, never per frame.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -45,18 +46,20 @@ def at_temperatures(parameters: ParameterSet, readings_c: Sequence[float | None]
     thermal = parameters.terms.thermal
     if thermal is None:
         return parameters
-    terms = parameters.terms
-    return ParameterSet(
-        a_mm=parameters.a_mm,
-        d_mm=parameters.d_mm,
-        theta_deg=parameters.theta_deg,
-        alpha_deg=parameters.alpha_deg,
-        probe_mm=parameters.probe_mm,
-        extras=parameters.extras,
-        terms=type(terms)(terms.harmonics, terms.compliance, thermal.at_sensors(readings_c)),
+    return replace(
+        parameters, terms=replace(parameters.terms, thermal=thermal.at_sensors(readings_c))
     )
 
 
 def at_uniform(parameters: ParameterSet, temperature_c: float) -> ParameterSet:
     """The set with every link and the probe at one temperature (°C)."""
     return at_temperatures(parameters, [temperature_c] * (JOINTS + 1))
+
+
+def at_readings(parameters: ParameterSet, readings_c: Sequence[float] | None) -> ParameterSet:
+    """None: unchanged; one value: every link at it; several: one per sensor."""
+    if readings_c is None:
+        return parameters
+    if len(readings_c) == 1:
+        return at_uniform(parameters, readings_c[0])
+    return at_temperatures(parameters, readings_c)

@@ -16,6 +16,7 @@ from typing import Any
 
 from aacmm_daemon.kinematics import ParameterSet
 from aacmm_daemon.kinematics import identify as identify_geometry
+from aacmm_daemon.kinematics.thermal import at_readings
 from aacmm_daemon.services.errors import ActivationRefusedError, InvalidInputError, NotFoundError
 from aacmm_daemon.services.observations import ObservationData, collect
 from aacmm_daemon.services.parameters import ParameterService
@@ -41,6 +42,9 @@ class CalibrationService:
         session_ids: Sequence[int],
         validation_session_ids: Sequence[int] = (),
         free: Sequence[str] | None = None,
+        *,
+        model: str | None = None,
+        temperatures_c: Sequence[float] | None = None,
     ) -> CalibrationRecord:
         """Identify from sessions of any kinds, then store the candidate set and the report.
 
@@ -49,6 +53,7 @@ class CalibrationService:
         """
         fit_ids, check_ids = list(session_ids), list(validation_session_ids)
         nominal_id, nominal = self._parameters.active()
+        nominal = at_readings(nominal, temperatures_c)
         fit = collect(self._store, fit_ids, nominal)
         validation = collect(self._store, check_ids, nominal) if check_ids else None
         options: dict[str, Any] = {}
@@ -56,6 +61,7 @@ class CalibrationService:
             options["validation"] = _identify_input(validation)
         if free is not None:
             options["free"] = list(free)
+        options["model"] = model
         if fit.reference_only:
             result = identify_geometry(nominal, *fit.references(), **options)
         else:

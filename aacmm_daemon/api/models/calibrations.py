@@ -9,9 +9,11 @@ from pydantic import ConfigDict, Field, model_validator
 from aacmm_daemon.api.models.common import ONE_OF_SESSION_FIELDS, Id, RequestBody, Response
 from aacmm_daemon.api.models.parameters import ParameterSetDocument
 from aacmm_daemon.kinematics import PARAMETER_NAMES
+from aacmm_daemon.kinematics.error_model import EXTENSION_NAMES
 from aacmm_daemon.store import CalibrationRecord
 
-ParameterName = Literal[PARAMETER_NAMES]  # type: ignore[valid-type]
+ParameterName = Literal[(*PARAMETER_NAMES, *EXTENSION_NAMES)]  # type: ignore[valid-type]
+MODEL_PATTERN = r"^dh(\+(harmonics|compliance|thermal))*$"
 
 
 SessionIds = Annotated[list[Id], Field(min_length=1, max_length=200)]
@@ -45,10 +47,26 @@ class CalibrationRequest(RequestBody):
     )
     free: list[ParameterName] | None = Field(
         default=None,
-        max_length=len(PARAMETER_NAMES),
-        description="parameters to identify; default: the paper's 25 minus the ones found "
-        "linearly dependent (and, with artefacts only, minus those a rigid motion of the "
-        "whole arm leaves unobservable, e.g. theta1 and d1)",
+        max_length=len(PARAMETER_NAMES) + len(EXTENSION_NAMES),
+        description="parameters to identify; default: the paper's 25 and the terms of the "
+        "model's blocks, minus the ones found linearly dependent (and, with artefacts only, "
+        "minus those a rigid motion of the whole arm leaves unobservable, e.g. theta1 and d1)",
+    )
+    model: str | None = Field(
+        default=None,
+        pattern=MODEL_PATTERN,
+        max_length=64,
+        examples=["dh+harmonics", "dh+harmonics+compliance"],
+        description="error model to identify: 'dh' and optional blocks joined with '+' "
+        "(harmonics, compliance, thermal); default: the blocks of the active set",
+    )
+    temperatures_c: list[Annotated[float, Field(ge=-40.0, le=85.0)]] | None = Field(
+        default=None,
+        min_length=1,
+        max_length=32,
+        description="temperatures the sessions were taken at, °C, one per sensor (one value: "
+        "every link); the thermal block refers the identified lengths to its reference "
+        "temperature",
     )
 
     @model_validator(mode="after")

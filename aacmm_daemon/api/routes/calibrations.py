@@ -50,7 +50,14 @@ async def calibrate(body: CalibrationRequest, request: Request, context: Context
     Runs in a worker thread (one calibration at a time), so live streaming carries on. The
     identified set is stored as a new, inactive parameter set (`parameter_set_id`).
     """
-    run = partial(context.calibrations.run, body.fit_ids(), body.validation_ids(), body.free)
+    run = partial(
+        context.calibrations.run,
+        body.fit_ids(),
+        body.validation_ids(),
+        body.free,
+        model=body.model,
+        temperatures_c=body.temperatures_c,
+    )
     record = await anyio.to_thread.run_sync(run, limiter=request.app.state.calibration_limiter)
     return report_payload(record)
 
