@@ -349,3 +349,27 @@ def parse_model(model: str | Sequence[str] | None) -> tuple[str, ...]:
 
 def model_label(blocks: Sequence[str]) -> str:
     return "+".join(("dh", *(b for b in BLOCKS if b in blocks)))
+
+
+def fixed_term_reason(name: str, absorbed_by: Sequence[str]) -> str:
+    """Why the identifiability analysis holds an error-model term at its nominal value."""
+    others = ", ".join(absorbed_by)
+    if name.startswith("cte_"):
+        if not absorbed_by:
+            return f"the data were taken at the reference temperature: {name} has no effect"
+        return (
+            f"the data were taken at one temperature, where {name} acts exactly as a change of "
+            f"{others}: held at its nominal (material) value; data at several temperatures "
+            "would separate it"
+        )
+    joint = name[1 : name.index("_")] if name.startswith("h") else name[1:]
+    if name.startswith("k"):
+        if not absorbed_by:
+            return (
+                f"no gravity moment acts about joint {joint}'s axis (parallel to gravity, or "
+                "the outboard masses lie on it)"
+            )
+        return f"joint {joint}'s gravity deflection acts exactly as a change of {others}"
+    if not absorbed_by:
+        return f"joint {joint}'s encoder harmonic {name} does not move these observations"
+    return f"joint {joint}'s encoder harmonic {name} acts exactly as a change of {others}"

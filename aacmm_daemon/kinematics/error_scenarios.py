@@ -46,12 +46,12 @@ def with_errors(
     thermal: Thermal | None = None,
     excess_k: float = 0.0,
 ) -> ParameterSet:
-    """`parameters` with harmonics of the given size (each coefficient ± that, seeded),
+    """`parameters` with harmonics of the given size (every coefficient ± that, signs seeded),
     compliance of every joint, and the thermal block at reference + `excess_k`."""
     arm = parameters
     if harmonics_arcsec:
         rng = np.random.default_rng(seed)
-        signs = rng.choice([-1.0, 1.0], len(HARMONIC_NAMES)) * rng.uniform(0.5, 1.0, 24)
+        signs = rng.choice([-1.0, 1.0], len(HARMONIC_NAMES))
         values = dict(zip(HARMONIC_NAMES, signs * harmonics_arcsec * ARCSEC_DEG, strict=True))
         arm = arm.with_blocks(("harmonics",)).with_values(values)
     if compliance_urad_per_nm is not None:

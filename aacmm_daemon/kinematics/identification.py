@@ -133,9 +133,17 @@ def model_blocks(nominal: ParameterSet, model: str | Sequence[str] | None) -> tu
     if model is None:
         return nominal.terms.blocks
     try:
-        return parse_model(model)
+        blocks = parse_model(model)
     except ErrorModelError as exc:
         raise CalibrationError(str(exc)) from None
+    compliance = nominal.terms.compliance
+    if "compliance" in blocks and (compliance is None or not any(compliance.masses_kg)):
+        raise CalibrationError(
+            "model with compliance: the nominal set states no link masses, so there is no "
+            "gravity moment to identify a stiffness against; add a 'compliance' block with "
+            "each link's mass_kg (and probe_mass_kg) to the nominal set"
+        )
+    return blocks
 
 
 @dataclass(frozen=True)

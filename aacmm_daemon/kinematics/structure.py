@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from aacmm_daemon.kinematics.block_stack import stack
+from aacmm_daemon.kinematics.error_model import EXTENSION_NAMES, fixed_term_reason
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.forward import probe_points
 from aacmm_daemon.kinematics.identifiability import (
@@ -188,6 +189,8 @@ def _dependencies(
         arm = {n: v for n, v in dependency.coefficients.items() if is_parameter(n)}
         if not reason and len(arm) < len(dependency.coefficients):
             reason = f"moving the artefacts reproduces the effect of {name}"
+        if not reason and name in EXTENSION_NAMES:
+            reason = fixed_term_reason(name, list(arm))
         result.append(Dependency(name, arm, dependency.group, reason))
     return tuple(result)
 
