@@ -2,7 +2,9 @@
 
 Batched: probe_points over 1,000,000 poses (degrees in, mm out) on one core, against building
 eq. (1)'s six (N, 4, 4) matrices and multiplying them. Single pose: ForwardModel.point_deg (the
-real-time path) against the same 4x4 product for one pose. Also the analytic Jacobian's rate.
+real-time path) against the same 4x4 product for one pose. Also the analytic Jacobian's rate,
+and the cost of each error-model block (harmonics, compliance, thermal, all three) as a ratio
+to the plain DH model, batched, single pose and Jacobian.
 
     python benchmarks/forward_kinematics.py
 """
@@ -15,7 +17,9 @@ import timeit
 import numpy as np
 
 from aacmm_daemon.kinematics import ForwardModel, ParameterSet, paper_truth, probe_points
+from aacmm_daemon.kinematics.error_scenarios import thermal_block, with_errors
 from aacmm_daemon.kinematics.jacobian import internal_vector, point_jacobian
+from aacmm_daemon.kinematics.model_jacobian import model_jacobian
 
 BATCH = 1_000_000
 SINGLE = 200_000
@@ -82,6 +86,47 @@ def main() -> None:
     vector, q_rad = internal_vector(truth), np.radians(q[:100_000])
     jac = min(timeit.repeat(lambda: point_jacobian(vector, q_rad), number=1, repeat=3))
     print(f"analytic Jacobian (27 columns): {len(q_rad) / jac / 1e6:.2f} M poses/s")
+    block_costs(truth, q)
+
+
+def _best(call: object, repeat: int = 3) -> float:
+    return min(timeit.repeat(call, number=1, repeat=repeat))  # type: ignore[arg-type]
+
+
+def block_costs(truth: ParameterSet, q: np.ndarray) -> None:
+    """Each error-model block's cost, against the plain DH model in the same run."""
+    arms = {
+        "harmonics": with_errors(truth, seed=1, harmonics_arcsec=10.0),
+        "compliance": with_errors(truth, seed=1, compliance_urad_per_nm=20.0),
+        "thermal": with_errors(truth, seed=1, thermal=thermal_block(), excess_k=5.0),
+        "all three": with_errors(
+            truth,
+            seed=1,
+            harmonics_arcsec=10.0,
+            compliance_urad_per_nm=20.0,
+            thermal=thermal_block(),
+            excess_k=5.0,
+        ),
+    }
+    q_rad = np.radians(q)
+    small = q_rad[:100_000]
+    pose = [12.5, -40.0, 75.0, 10.0, -30.0, 5.0]
+    base_model = ForwardModel(truth)
+    base = _best(lambda: base_model.points_rad(q_rad))
+    base_one = _best(lambda: [base_model.point_deg(pose) for _ in range(20_000)]) / 20_000
+    base_jac = _best(lambda: model_jacobian(truth, small))
+    print(f"error-model blocks (plain DH: {BATCH / base / 1e6:.2f} M poses/s batched):")
+    for name, arm in arms.items():
+        model = ForwardModel(arm)
+        batched = _best(lambda model=model: model.points_rad(q_rad))
+        one = _best(lambda model=model: [model.point_deg(pose) for _ in range(20_000)]) / 20_000
+        jac = _best(lambda arm=arm: model_jacobian(arm, small))
+        print(
+            f"  {name:<10} batched {BATCH / batched / 1e6:.2f} M poses/s ({batched / base:.2f}x "
+            f"DH), single pose {one * 1e6:.2f} µs ({one / base_one:.2f}x), Jacobian "
+            f"{len(arm.names)} columns {len(small) / jac / 1e6:.2f} M poses/s "
+            f"({jac / base_jac:.2f}x)"
+        )
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ About 25 flops per joint and pose; see error_model.py for the physics and the na
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -33,6 +34,7 @@ class GravityModel:
         probe: Sequence[float],
     ) -> None:
         self.k_rad = np.asarray(compliance.k_urad_per_nm, dtype=float) * URAD
+        self._k = self.k_rad.tolist()
         self._a, self._d, self._ca, self._sa = list(a), list(d), list(ca), list(sa)
         self._probe = tuple(probe)
         masses = list(compliance.masses_kg)
@@ -69,6 +71,29 @@ class GravityModel:
             result[i] = wx * ly - wy * lx
         result *= GRAVITY_M_S2 * _KG_MM_TO_KG_M
         return result
+
+    def deflections_one(self, phi: list[float]) -> list[float]:
+        """The same for one pose in pure Python, from the chain's angles (theta included)."""
+        cos, sin = [math.cos(v) for v in phi], [math.sin(v) for v in phi]
+        gx, gy, gz = self._gravity
+        local = []
+        for i in range(JOINTS):
+            local.append((gx, gy))
+            c, s, ca, sa = cos[i], sin[i], self._ca[i], self._sa[i]
+            rx, ry = c * gx + s * gy, c * gy - s * gx
+            gx, gy, gz = rx, ca * ry + sa * gz, ca * gz - sa * ry
+        wx, wy, wz = (self._probe_mass * v for v in self._probe)
+        out = [0.0] * JOINTS
+        scale = GRAVITY_M_S2 * _KG_MM_TO_KG_M
+        for i in range(JOINTS - 1, -1, -1):
+            c, s, ca, sa = cos[i], sin[i], self._ca[i], self._sa[i]
+            vy, vz = ca * wy - sa * wz, sa * wy + ca * wz
+            lever = self._outboard[i] + 0.5 * self._masses[i]
+            ux = wx + lever * self._a[i]
+            wx, wy, wz = c * ux - s * vy, s * ux + c * vy, vz + lever * self._d[i]
+            lx, ly = local[i]
+            out[i] = (wx * ly - wy * lx) * scale * self._k[i]
+        return out
 
     def deflections(self, cos: np.ndarray, sin: np.ndarray) -> np.ndarray:
         """(6, m) radians each joint turns by under gravity."""

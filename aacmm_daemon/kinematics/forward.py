@@ -42,10 +42,7 @@ class ForwardModel:
         cos, sin, rad = math.cos, math.sin, math.radians
         q = [rad(v) for v in q_deg]
         if self._angles is not None:
-            turned = self._angles.one(q)
-            if turned is None:
-                return tuple(float(v) for v in self.points_rad(np.array([q]))[0])  # type: ignore[return-value]
-            q = turned
+            q = self._angles.one(q)
         x, y, z = self._probe
         for i in range(JOINTS - 1, -1, -1):
             ca, sa = self._ca[i], self._sa[i]

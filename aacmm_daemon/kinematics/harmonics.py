@@ -17,6 +17,8 @@ from aacmm_daemon.kinematics.error_model import Harmonics
 
 SMALL_RAD = 0.01
 """Below this the polynomials of `small_turn` are exact to 1e-17 (terms up to the 5th power)."""
+TINY_RAD = 1e-3
+"""Below this (206 arc-seconds) two terms are exact to 5e-14."""
 
 
 def coefficients_rad(harmonics: Harmonics | None) -> np.ndarray | None:
@@ -35,20 +37,37 @@ def basis(cos_q: np.ndarray, sin_q: np.ndarray) -> np.ndarray:
 def correction(coefficients: np.ndarray, cos_q: np.ndarray, sin_q: np.ndarray) -> np.ndarray:
     """(6, m) radians from (6, 4) coefficients and (6, m) cos/sin of the encoder angles."""
     c = coefficients[:, :, None]
-    return (
-        c[:, 0] * cos_q
-        + c[:, 1] * sin_q
-        + c[:, 2] * (cos_q * cos_q - sin_q * sin_q)
-        + c[:, 3] * (2.0 * sin_q * cos_q)
-    )
+    both = sin_q * cos_q
+    delta = c[:, 0] * cos_q
+    delta += c[:, 1] * sin_q
+    delta += (2.0 * c[:, 3]) * both
+    square = cos_q * cos_q
+    square -= sin_q * sin_q
+    square *= c[:, 2]
+    delta += square
+    return delta
 
 
 def small_turn(cos: np.ndarray, sin: np.ndarray, delta: np.ndarray) -> tuple[np.ndarray, ...]:
-    """cos and sin of (phi + delta) from those of phi, for |delta| < SMALL_RAD."""
+    """cos and sin of (phi + delta) from those of phi, for |delta| < SMALL_RAD.
+
+    Below TINY_RAD two terms of each series suffice (error delta^4 / 24 < 5e-14); above, five.
+    """
     d2 = delta * delta
-    cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 / 720.0))
-    sd = delta * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 / 5040.0)))
-    return cos * cd - sin * sd, sin * cd + cos * sd
+    if float(d2.max(initial=0.0)) < TINY_RAD * TINY_RAD:
+        cd = 1.0 - 0.5 * d2
+        d2 *= -1.0 / 6.0
+        d2 += 1.0
+        d2 *= delta
+        sd = d2
+    else:
+        cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 / 720.0))
+        sd = delta * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 / 5040.0)))
+    new_cos = cos * cd
+    new_cos -= sin * sd
+    sin *= cd
+    sin += cos * sd
+    return new_cos, sin
 
 
 def largest_rad(coefficients: np.ndarray | None) -> float:
@@ -56,10 +75,10 @@ def largest_rad(coefficients: np.ndarray | None) -> float:
     return 0.0 if coefficients is None else float(np.abs(coefficients).sum(axis=1).max())
 
 
-def correction_one(coefficients: np.ndarray, q_rad: list[float]) -> list[float]:
-    """The corrected angles of one pose, in pure Python (the scalar path)."""
+def correction_one(rows: list[list[float]], q_rad: list[float]) -> list[float]:
+    """The corrected angles of one pose, in pure Python (the scalar path); rows: (6, 4) rad."""
     out = []
-    for row, q in zip(coefficients.tolist(), q_rad, strict=True):
+    for row, q in zip(rows, q_rad, strict=True):
         c, s = math.cos(q), math.sin(q)
         out.append(q + row[0] * c + row[1] * s + row[2] * (c * c - s * s) + row[3] * 2 * s * c)
     return out

@@ -43,9 +43,11 @@ class JointAngles:
         probe: Sequence[float],
     ) -> None:
         self.theta = np.radians(np.asarray(parameters.theta_deg))
+        self._theta = self.theta.tolist()
         self._c_theta, self._s_theta = np.cos(self.theta)[:, None], np.sin(self.theta)[:, None]
         self.harmonics = coefficients_rad(parameters.terms.harmonics)
         self._harmonic_block = parameters.terms.harmonics is not None
+        self._rows = None if self.harmonics is None else self.harmonics.tolist()
         self._small = largest_rad(self.harmonics) < SMALL_RAD
         compliance = parameters.terms.compliance
         self.gravity = None if compliance is None else GravityModel(compliance, a, d, ca, sa, probe)
@@ -62,9 +64,11 @@ class JointAngles:
         if not self._small:
             phi = q_t + delta + self.theta[:, None]
             return np.cos(phi), np.sin(phi), delta
-        cos = cq * self._c_theta - sq * self._s_theta
-        sin = sq * self._c_theta + cq * self._s_theta
-        return (*small_turn(cos, sin, delta), delta)
+        cos = cq * self._c_theta
+        cos -= sq * self._s_theta
+        sq *= self._c_theta
+        sq += cq * self._s_theta
+        return (*small_turn(cos, sq, delta), delta)
 
     def cos_sin(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(6, m) cos and sin of the angles turned, from (m, 6) encoder angles in radians."""
@@ -86,8 +90,10 @@ class JointAngles:
         harmonic = basis(np.cos(q_t), np.sin(q_t)) if self._harmonic_block else None
         return np.ascontiguousarray(turned.T), harmonic, moments
 
-    def one(self, q_rad: list[float]) -> list[float] | None:
-        """Angles turned (without theta) of one pose in pure Python; None under compliance."""
-        if self._bending:
-            return None
-        return q_rad if self.harmonics is None else correction_one(self.harmonics, q_rad)
+    def one(self, q_rad: list[float]) -> list[float]:
+        """Angles turned (without theta) of one pose, in pure Python."""
+        q = q_rad if self._rows is None else correction_one(self._rows, q_rad)
+        if not self._bending or self.gravity is None:
+            return q
+        bent = self.gravity.deflections_one([v + t for v, t in zip(q, self._theta, strict=True)])
+        return [v + b for v, b in zip(q, bent, strict=True)]
