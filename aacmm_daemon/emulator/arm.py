@@ -13,7 +13,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -25,7 +25,10 @@ from aacmm_daemon.emulator.motion import (
     PoseSequence,
     SmoothTrajectory,
 )
+from aacmm_daemon.emulator.temperature import TemperatureProfile
 from aacmm_daemon.kinematics import ForwardModel, ParameterSet, paper_truth
+from aacmm_daemon.kinematics.error_scenarios import thermal_block
+from aacmm_daemon.kinematics.thermal import at_temperatures
 from firmware_protocol import PROTOCOL_MAJOR, PROTOCOL_MINOR, Flag
 
 DEFAULT_COUNTS_PER_REV = 1 << 24
@@ -109,8 +112,15 @@ class EmulatedArm:
         event_ring_size: int = DEFAULT_EVENT_RING,
         last_event_id: int = 0,
         initial_pose: Sequence[float] = (0.0,) * JOINTS,
+        temperature: TemperatureProfile | None = None,
     ) -> None:
         self.truth = paper_truth() if truth is None else truth
+        self.temperature = temperature
+        if temperature is not None and self.truth.terms.thermal is None:
+            self.truth = replace(
+                self.truth, terms=replace(self.truth.terms, thermal=thermal_block())
+            )
+        self._warm_models: dict[float, ForwardModel] = {}
         self.seed = seed
         self.counts_per_rev = _counts_per_rev(counts_per_rev)
         try:
@@ -242,12 +252,37 @@ class EmulatedArm:
     # -- reference instrument ---------------------------------------------------------------
     def true_point(self, at: float | None = None) -> np.ndarray:
         """(3,) mm: where the probe tip really is, as a reference instrument reports it."""
-        q = self.q_deg_at(self.now() if at is None else at)
-        point = np.array(self._model.point_deg(q))
+        when = self.now() if at is None else at
+        q = self.q_deg_at(when)
+        point = np.array(self.model_at(when).point_deg(q))
         if self.reference_noise_mm:
             with self._lock:
                 point += self._reference_rng.normal(0.0, self.reference_noise_mm, size=3)
         return point
+
+    # -- temperature --------------------------------------------------------------------------
+    def device_seconds(self, host_monotonic: float) -> float:
+        return (self.device_ticks(host_monotonic) - self.clock.offset_ticks) / self.clock.hz
+
+    def temperatures_c(self, at: float | None = None) -> tuple[float, ...] | None:
+        """Each sensor's reading (°C) at host instant `at`; None without a profile."""
+        if self.temperature is None:
+            return None
+        return self.temperature.readings(self.device_seconds(self.now() if at is None else at))
+
+    def model_at(self, at: float) -> ForwardModel:
+        """The true geometry at the temperature of host instant `at` (cached per 0.1 mK)."""
+        readings = self.temperatures_c(at)
+        if readings is None:
+            return self._model
+        key = round(readings[0], 4)
+        model = self._warm_models.get(key)
+        if model is None:
+            if len(self._warm_models) > 256:
+                self._warm_models.clear()
+            model = ForwardModel(at_temperatures(self.truth, readings))
+            self._warm_models[key] = model
+        return model
 
     # -- trigger, buttons, faults ------------------------------------------------------------
     def trigger(self, at: float | None = None) -> int:

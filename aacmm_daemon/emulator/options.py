@@ -17,6 +17,7 @@ from aacmm_daemon.emulator.arm import DEFAULT_COUNTS_PER_REV, ArmConfigError, Em
 from aacmm_daemon.emulator.clock import TimeSource
 from aacmm_daemon.emulator.faults import FaultConfigError, Faults
 from aacmm_daemon.emulator.motion import JOINTS
+from aacmm_daemon.emulator.temperature import TemperatureProfile, TemperatureProfileError
 from aacmm_daemon.kinematics import ParameterSet, ParameterSetError, paper_truth
 
 DEFAULT_RATE_HZ = 1000
@@ -63,7 +64,18 @@ def add_emulator_arguments(parser: argparse.ArgumentParser | Any) -> None:
     add("--stall-rate", metavar="R", default="0", help="output stalls per second")
     add("--stall-duration", metavar="S", default="0.2", help="length of a stall (default 0.2)")
     add("--disconnect-every", metavar="S", help="unplug and replug the pty every S seconds")
-    add("--truth", metavar="P.json", help="true geometry (default: nominal + Table 2 errors)")
+    add(
+        "--truth",
+        metavar="P.json",
+        help="true geometry, with any error-model blocks (default: nominal + Table 2 errors)",
+    )
+    add(
+        "--temperature",
+        metavar="PROFILE",
+        help="the arm's temperature on its device clock: C, ramp:FROM:TO:SECONDS or "
+        "warmup:FROM:TO:TIME_CONSTANT_S; sent as TEMPERATURE messages (protocol 1.1) and "
+        "expanding the truth through its thermal block (default: a carbon-fibre arm's)",
+    )
     add(
         "--counts-per-rev",
         metavar="N",
@@ -182,8 +194,10 @@ def emulator_from_args(
         version = _version(args.protocol_version)
         if version is not None:
             extra["protocol_version"] = version
+        profile = getattr(args, "temperature", None)
         arm = EmulatedArm(
             _truth(args.truth),
+            temperature=None if profile is None else TemperatureProfile.parse(profile),
             seed=seed,
             counts_per_rev=_positive("--counts-per-rev", args.counts_per_rev, int),
             clock_drift_ppm=_number("--clock-drift", args.clock_drift),
@@ -194,7 +208,7 @@ def emulator_from_args(
             max_rate_hz=rate,
             **extra,
         )
-    except (ArmConfigError, FaultConfigError) as exc:
+    except (ArmConfigError, FaultConfigError, TemperatureProfileError) as exc:
         raise EmulatorOptionError(str(exc)) from None
     if pose is None:
         arm.follow_trajectory(speed=speed)
