@@ -19,6 +19,7 @@ from firmware_protocol.messages import (
     MAX_PAYLOAD,
     SERIAL_LENGTH,
     SYNC,
+    TEMPERATURE_SENSORS,
     Ack,
     ButtonEvent,
     Clock,
@@ -32,9 +33,11 @@ from firmware_protocol.messages import (
     ProbeEvent,
     ResendEvents,
     Sample,
+    SetTemperatureReports,
     StartStream,
     Status,
     StopStream,
+    Temperature,
 )
 
 
@@ -53,6 +56,7 @@ class Frame(NamedTuple):
 
 _RANGES = {
     "B": ("u8", 0xFF),
+    "h": ("i16", 0x7FFF),
     "H": ("u16", 0xFFFF),
     "I": ("u32", 0xFFFFFFFF),
     "Q": ("u64", 2**64 - 1),
@@ -91,6 +95,7 @@ _BUILDERS: dict[type, Callable[[tuple[Any, ...]], Message]] = {
     ),
     Sample: lambda v: Sample(v[0], v[1:7], v[7]),
     ProbeEvent: lambda v: ProbeEvent(v[0], v[1], v[2:8], v[8]),
+    Temperature: lambda v: Temperature(v[0], v[1], v[2], v[3:]),
 }
 
 _FIELDS: dict[type, tuple[_Field, ...]] = {
@@ -117,12 +122,20 @@ _FIELDS: dict[type, tuple[_Field, ...]] = {
         _Field("error_code", "H"),
         _Field("overruns", "I"),
     ),
+    Temperature: (
+        _Field("time", "I"),
+        _Field("count", "B"),
+        _Field(None, "x"),
+        _Field("valid_mask", "H"),
+        _Field("centi_celsius", "h", TEMPERATURE_SENSORS, minimum=-0x8000),
+    ),
     Identify: (),
     StartStream: (_Field("rate_hz", "H"),),
     StopStream: (),
     GetClock: (),
     Ping: (),
     ResendEvents: (_Field("first_event_id", "I"), _Field("count", "H")),
+    SetTemperatureReports: (_Field("interval_ms", "H"),),
 }
 
 

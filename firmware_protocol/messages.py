@@ -7,13 +7,17 @@ from enum import IntEnum, IntFlag
 from typing import ClassVar
 
 PROTOCOL_MAJOR = 1
-PROTOCOL_MINOR = 0
+PROTOCOL_MINOR = 1
+TEMPERATURE_SINCE_MINOR = 1
+"""TEMPERATURE and SET_TEMPERATURE_REPORTS exist from protocol 1.1 on (SPEC section 19)."""
 SYNC = 0xA5
 MAX_PAYLOAD = 64
 FRAME_OVERHEAD = 6
 MAX_FRAME = MAX_PAYLOAD + FRAME_OVERHEAD
 JOINTS = 6
 SERIAL_LENGTH = 16
+TEMPERATURE_SENSORS = 16
+"""Slots in a TEMPERATURE payload; `count` says how many the arm has."""
 
 
 class MessageType(IntEnum):
@@ -27,12 +31,14 @@ class MessageType(IntEnum):
     PROBE_EVENT = 0x11
     BUTTON_EVENT = 0x12
     STATUS = 0x13
+    TEMPERATURE = 0x14
     IDENTIFY = 0x81
     START_STREAM = 0x82
     STOP_STREAM = 0x83
     GET_CLOCK = 0x84
     PING = 0x85
     RESEND_EVENTS = 0x86
+    SET_TEMPERATURE_REPORTS = 0x87
 
 
 class Flag(IntFlag):
@@ -141,6 +147,24 @@ class Status:
 
 
 @dataclass(frozen=True, slots=True)
+class Temperature:
+    """The arm's temperature sensors (since 1.1): 0.01 °C, `valid_mask` bit i for sensor i."""
+
+    TYPE: ClassVar[MessageType] = MessageType.TEMPERATURE
+    time: int
+    count: int
+    valid_mask: int
+    centi_celsius: tuple[int, ...]
+
+    def celsius(self) -> tuple[float | None, ...]:
+        """The first `count` readings in °C; None where the sensor is not valid."""
+        return tuple(
+            self.centi_celsius[i] / 100.0 if self.valid_mask >> i & 1 else None
+            for i in range(min(self.count, TEMPERATURE_SENSORS))
+        )
+
+
+@dataclass(frozen=True, slots=True)
 class Identify:
     TYPE: ClassVar[MessageType] = MessageType.IDENTIFY
 
@@ -174,6 +198,14 @@ class ResendEvents:
 
 
 @dataclass(frozen=True, slots=True)
+class SetTemperatureReports:
+    """Since 1.1: send TEMPERATURE every `interval_ms` (0: stop)."""
+
+    TYPE: ClassVar[MessageType] = MessageType.SET_TEMPERATURE_REPORTS
+    interval_ms: int
+
+
+@dataclass(frozen=True, slots=True)
 class Unknown:
     """A CRC-valid frame of a type this side does not know (only with ``keep_unknown``).
 
@@ -184,8 +216,12 @@ class Unknown:
     payload: bytes
 
 
-DeviceMessage = IdentifyReply | Ack | Nak | Clock | Sample | ProbeEvent | ButtonEvent | Status
-HostMessage = Identify | StartStream | StopStream | GetClock | Ping | ResendEvents
+DeviceMessage = (
+    IdentifyReply | Ack | Nak | Clock | Sample | ProbeEvent | ButtonEvent | Status | Temperature
+)
+HostMessage = (
+    Identify | StartStream | StopStream | GetClock | Ping | ResendEvents | SetTemperatureReports
+)
 Message = DeviceMessage | HostMessage
 
 MESSAGE_CLASSES: tuple[type, ...] = (
@@ -197,12 +233,14 @@ MESSAGE_CLASSES: tuple[type, ...] = (
     ProbeEvent,
     ButtonEvent,
     Status,
+    Temperature,
     Identify,
     StartStream,
     StopStream,
     GetClock,
     Ping,
     ResendEvents,
+    SetTemperatureReports,
 )
 
 

@@ -35,12 +35,14 @@ enum aacmm_type {
     AACMM_PROBE_EVENT = 0x11,
     AACMM_BUTTON_EVENT = 0x12,
     AACMM_STATUS = 0x13,
+    AACMM_TEMPERATURE = 0x14, /* since 1.1 */
     AACMM_IDENTIFY = 0x81,
     AACMM_START_STREAM = 0x82,
     AACMM_STOP_STREAM = 0x83,
     AACMM_GET_CLOCK = 0x84,
     AACMM_PING = 0x85,
-    AACMM_RESEND_EVENTS = 0x86
+    AACMM_RESEND_EVENTS = 0x86,
+    AACMM_SET_TEMPERATURE_REPORTS = 0x87 /* since 1.1 */
 };
 
 /* Fixed payload lengths (LEN). */
@@ -58,6 +60,10 @@ enum aacmm_type {
 #define AACMM_LEN_GET_CLOCK 0u
 #define AACMM_LEN_PING 0u
 #define AACMM_LEN_RESEND_EVENTS 6u
+#define AACMM_LEN_TEMPERATURE 40u
+#define AACMM_LEN_SET_TEMPERATURE_REPORTS 2u
+#define AACMM_TEMPERATURE_SENSORS 16u
+#define AACMM_TEMPERATURE_SINCE_MINOR 1u
 
 /* flags of SAMPLE and PROBE_EVENT */
 #define AACMM_FLAG_PROBE_CONTACT 0x0001u
@@ -154,6 +160,18 @@ typedef struct {
     uint32_t first_event_id;
     uint16_t count;
 } aacmm_resend_events_t;
+
+typedef struct {
+    uint32_t time;
+    uint8_t count;      /* sensors the arm has, 1..16 */
+    uint8_t reserved;   /* 0 */
+    uint16_t valid_mask; /* bit i: sensor i's reading is valid */
+    int16_t centi_celsius[AACMM_TEMPERATURE_SENSORS]; /* 0.01 degC; 0 beyond count */
+} aacmm_temperature_t;
+
+typedef struct {
+    uint16_t interval_ms; /* 0: stop; otherwise 100..60000 */
+} aacmm_set_temperature_reports_t;
 #pragma pack(pop)
 
 _Static_assert(sizeof(aacmm_header_t) == 4, "frame header is 4 bytes");
@@ -167,6 +185,9 @@ _Static_assert(sizeof(aacmm_button_event_t) == AACMM_LEN_BUTTON_EVENT, "BUTTON_E
 _Static_assert(sizeof(aacmm_status_t) == AACMM_LEN_STATUS, "STATUS");
 _Static_assert(sizeof(aacmm_start_stream_t) == AACMM_LEN_START_STREAM, "START_STREAM");
 _Static_assert(sizeof(aacmm_resend_events_t) == AACMM_LEN_RESEND_EVENTS, "RESEND_EVENTS");
+_Static_assert(sizeof(aacmm_temperature_t) == AACMM_LEN_TEMPERATURE, "TEMPERATURE");
+_Static_assert(sizeof(aacmm_set_temperature_reports_t) == AACMM_LEN_SET_TEMPERATURE_REPORTS,
+               "SET_TEMPERATURE_REPORTS");
 _Static_assert(AACMM_LEN_SAMPLE + AACMM_FRAME_OVERHEAD == 36, "a SAMPLE frame is 36 bytes");
 
 /* Payload length of a known TYPE, or -1 for a TYPE this version does not define. */
@@ -187,6 +208,8 @@ static inline int aacmm_payload_length(uint8_t type)
     case AACMM_GET_CLOCK: return AACMM_LEN_GET_CLOCK;
     case AACMM_PING: return AACMM_LEN_PING;
     case AACMM_RESEND_EVENTS: return AACMM_LEN_RESEND_EVENTS;
+    case AACMM_TEMPERATURE: return AACMM_LEN_TEMPERATURE;
+    case AACMM_SET_TEMPERATURE_REPORTS: return AACMM_LEN_SET_TEMPERATURE_REPORTS;
     default: return -1;
     }
 }
@@ -363,6 +386,28 @@ static inline size_t aacmm_encode_resend_events(uint8_t *out, uint8_t seq,
     return aacmm_frame(out, AACMM_RESEND_EVENTS, seq, out + 4, AACMM_LEN_RESEND_EVENTS);
 }
 
+static inline size_t aacmm_encode_temperature(uint8_t *out, uint8_t seq,
+                                              const aacmm_temperature_t *m)
+{
+    int16_t values[AACMM_TEMPERATURE_SENSORS];
+    memcpy(values, m->centi_celsius, sizeof values);
+    aacmm_put_u32(out + 4, m->time);
+    out[8] = m->count;
+    out[9] = 0;
+    aacmm_put_u16(out + 10, m->valid_mask);
+    for (unsigned i = 0; i < AACMM_TEMPERATURE_SENSORS; i++)
+        aacmm_put_u16(out + 12 + 2 * i, (uint16_t)values[i]);
+    return aacmm_frame(out, AACMM_TEMPERATURE, seq, out + 4, AACMM_LEN_TEMPERATURE);
+}
+
+static inline size_t aacmm_encode_set_temperature_reports(
+    uint8_t *out, uint8_t seq, const aacmm_set_temperature_reports_t *m)
+{
+    aacmm_put_u16(out + 4, m->interval_ms);
+    return aacmm_frame(out, AACMM_SET_TEMPERATURE_REPORTS, seq, out + 4,
+                       AACMM_LEN_SET_TEMPERATURE_REPORTS);
+}
+
 /* ---- command payload parsers (the device side) ---- */
 
 static inline aacmm_start_stream_t aacmm_parse_start_stream(const uint8_t *payload)
@@ -377,6 +422,14 @@ static inline aacmm_resend_events_t aacmm_parse_resend_events(const uint8_t *pay
     aacmm_resend_events_t m;
     m.first_event_id = aacmm_get_u32(payload);
     m.count = aacmm_get_u16(payload + 4);
+    return m;
+}
+
+static inline aacmm_set_temperature_reports_t aacmm_parse_set_temperature_reports(
+    const uint8_t *payload)
+{
+    aacmm_set_temperature_reports_t m;
+    m.interval_ms = aacmm_get_u16(payload);
     return m;
 }
 

@@ -155,6 +155,21 @@ static size_t encode(uint8_t type, uint8_t seq, unsigned long long *v, int n, co
         aacmm_resend_events_t m = {(uint32_t)v[0], (uint16_t)v[1]};
         return n == 2 ? aacmm_encode_resend_events(out, seq, &m) : 0;
     }
+    case AACMM_TEMPERATURE: {
+        aacmm_temperature_t m = {0};
+        if (n != 3 + (int)AACMM_TEMPERATURE_SENSORS)
+            return 0;
+        m.time = (uint32_t)v[0];
+        m.count = (uint8_t)v[1];
+        m.valid_mask = (uint16_t)v[2];
+        for (unsigned i = 0; i < AACMM_TEMPERATURE_SENSORS; i++)
+            m.centi_celsius[i] = (int16_t)(uint16_t)v[3 + i]; /* strtoull wraps negatives */
+        return aacmm_encode_temperature(out, seq, &m);
+    }
+    case AACMM_SET_TEMPERATURE_REPORTS: {
+        aacmm_set_temperature_reports_t m = {(uint16_t)v[0]};
+        return n == 1 ? aacmm_encode_set_temperature_reports(out, seq, &m) : 0;
+    }
     default:
         return 0;
     }
@@ -171,6 +186,9 @@ static int parsers_agree(const capture_t *c, const uint8_t *frame, size_t size)
     } else if (c->type == AACMM_RESEND_EVENTS) {
         aacmm_resend_events_t m = aacmm_parse_resend_events(c->payload);
         n = aacmm_encode_resend_events(again, c->seq, &m);
+    } else if (c->type == AACMM_SET_TEMPERATURE_REPORTS) {
+        aacmm_set_temperature_reports_t m = aacmm_parse_set_temperature_reports(c->payload);
+        n = aacmm_encode_set_temperature_reports(again, c->seq, &m);
     } else {
         return 1;
     }
@@ -186,10 +204,10 @@ static void check_message(char *name, char *rest)
         fail(name, "malformed MSG line");
         return;
     }
-    unsigned long long values[16];
+    unsigned long long values[24];
     int n = 0;
     char *cursor = rest + used, *token;
-    while ((token = strtok(cursor, " \n")) != NULL && n < 16) {
+    while ((token = strtok(cursor, " \n")) != NULL && n < 24) {
         cursor = NULL;
         if (type == AACMM_IDENTIFY_REPLY && n == 8 && serial[0] == '\0') {
             snprintf(serial, sizeof serial, "%s", token);

@@ -33,10 +33,12 @@ from firmware_protocol import (  # noqa: E402
     ProbeEvent,
     ResendEvents,
     Sample,
+    SetTemperatureReports,
     StartStream,
     Status,
     StopStream,
     StreamDecoder,
+    Temperature,
     crc16,
     encode,
 )
@@ -75,12 +77,19 @@ MESSAGES: list[tuple[str, int, Message]] = [
     ),
     ("button_event", 9, ButtonEvent(42, 0b01, 0b01)),
     ("status", 10, Status(1, 0b100001, 0x0102, 7)),
+    (
+        "temperature",
+        11,
+        Temperature(0x00C0FFEE, 7, 0b1011111, (2012, 2150, -550, 2399, 0, 3276, 2000, *(0,) * 9)),
+    ),
+    ("temperature_extremes", 12, Temperature(0, 16, 0xFFFF, (-32768, 32767, *(2000,) * 14))),
     ("identify", 0, Identify()),
     ("start_stream", 1, StartStream(1000)),
     ("stop_stream", 2, StopStream()),
     ("get_clock", 3, GetClock()),
     ("ping", 4, Ping()),
     ("resend_events", 5, ResendEvents(17, 65535)),
+    ("set_temperature_reports", 6, SetTemperatureReports(1000)),
 ]
 
 

@@ -67,8 +67,8 @@ ARCHITECTURE_NAMES = [
 ]
 
 SPEC_LENGTHS = {
-    0x01: 56, 0x02: 2, 0x03: 3, 0x04: 9, 0x10: 30, 0x11: 34, 0x12: 6, 0x13: 8,
-    0x81: 0, 0x82: 2, 0x83: 0, 0x84: 0, 0x85: 0, 0x86: 6,
+    0x01: 56, 0x02: 2, 0x03: 3, 0x04: 9, 0x10: 30, 0x11: 34, 0x12: 6, 0x13: 8, 0x14: 40,
+    0x81: 0, 0x82: 2, 0x83: 0, 0x84: 0, 0x85: 0, 0x86: 6, 0x87: 2,
 }  # fmt: skip
 
 
@@ -76,7 +76,7 @@ def test_architecture_names_are_exported() -> None:
     missing = [name for name in ARCHITECTURE_NAMES if not hasattr(firmware_protocol, name)]
     assert missing == []
     assert set(firmware_protocol.__all__) >= set(ARCHITECTURE_NAMES)
-    assert (firmware_protocol.PROTOCOL_MAJOR, firmware_protocol.PROTOCOL_MINOR) == (1, 0)
+    assert (firmware_protocol.PROTOCOL_MAJOR, firmware_protocol.PROTOCOL_MINOR) == (1, 1)
     assert SYNC == 0xA5
 
 
@@ -101,7 +101,7 @@ def test_payload_lengths_are_the_specification_table() -> None:
     assert len(encode(Sample(0, (0,) * 6, 0), 0)) == 36
     assert max(SPEC_LENGTHS.values()) + 6 <= MAX_FRAME == 70
     assert all((t < 0x80) == (cls.__name__ not in {"Identify", "StartStream", "StopStream",
-               "GetClock", "Ping", "ResendEvents"}) for t, cls in
+               "GetClock", "Ping", "ResendEvents", "SetTemperatureReports"}) for t, cls in
                ((int(c.TYPE), c) for c in MESSAGE_CLASSES))  # fmt: skip
 
 
