@@ -31,6 +31,7 @@ from aacmm_daemon import notification
 from aacmm_daemon.api import AppContext, SecurityPolicy, create_app, is_loopback_host
 from aacmm_daemon.config import Settings
 from aacmm_daemon.driver import ArmLink, PointPipeline
+from aacmm_daemon.driver.temperature import configure_temperatures
 from aacmm_daemon.emulator.options import EmulatorSetup
 from aacmm_daemon.emulator.port import PtyEmulator
 from aacmm_daemon.emulator.trigger_timer import TriggerTimer
@@ -146,6 +147,7 @@ class Daemon:
             stack.callback(store.close)
             capture = CaptureService(store, max_age_s=max(1.0, 4 * settings.stale_timeout_s))
             pipeline = PointPipeline(trigger_sink=capture.record_trigger)
+            configure_temperatures(pipeline.temperatures, settings)
             parameters = ParameterService(store, pipeline)
             active = parameters.ensure_active(load_nominal(settings))
             log.info("active parameter set: %d (%s)", active.id, active.source)

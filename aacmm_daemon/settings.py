@@ -161,6 +161,15 @@ class Settings(BaseSettings):
     """Silence on the serial line after which the link counts as lost, seconds."""
     stream_rate_hz: RateHz = 1000
     """Sample rate requested from the arm, Hz."""
+    temperature_report_interval_ms: Annotated[int, Field(ge=0, le=60000)] = 1000
+    """TEMPERATURE report period asked of a protocol 1.1 arm, ms (0: ask for none)."""
+    temperature_max_drift_k: PositiveFloat | None = None
+    """Warn (and refuse triggers, see below) when a link's temperature is this far from the
+    one the active set was calibrated at, K; None: no limit."""
+    temperature_max_rate_k_per_min: PositiveFloat | None = None
+    """Warn (and refuse triggers) while the temperature changes faster, K/min (warm-up)."""
+    temperature_refuse_triggers: bool = False
+    """Discard probe triggers while a temperature limit above is exceeded (else warn only)."""
     log_level: str = DEFAULT_LOG_LEVEL
     """DEBUG, INFO, WARNING, ERROR or CRITICAL."""
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from aacmm_daemon.driver.points import Point, PointBatch
 from aacmm_daemon.kinematics import ForwardModel, ParameterSet
+from aacmm_daemon.kinematics.thermal import at_temperatures
 from firmware_protocol.messages import ENCODER_ERROR_MASK, JOINTS
 
 SCALAR_MAX = 12
@@ -37,6 +38,14 @@ class ActiveModel:
         if not isinstance(parameters, ParameterSet):
             raise TypeError(f"expected a ParameterSet, got {type(parameters).__name__}")
         return cls(int(parameter_set_id), parameters, ForwardModel(parameters))
+
+    def at_temperatures(self, readings_c: Sequence[float | None]) -> ActiveModel:
+        """The same set, its forward model at these sensor readings (thermal block; once per
+        temperature update, not per frame). Without a thermal block: unchanged."""
+        if self.parameters.terms.thermal is None:
+            return self
+        warm = at_temperatures(self.parameters, readings_c)
+        return ActiveModel(self.parameter_set_id, self.parameters, ForwardModel(warm))
 
 
 def encoder_error_joints(flags: int) -> list[int]:

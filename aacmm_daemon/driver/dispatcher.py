@@ -37,6 +37,7 @@ from firmware_protocol import (
     Status,
     StreamDecoder,
     StreamState,
+    Temperature,
 )
 from firmware_protocol.bulk import records_from_frames
 
@@ -95,6 +96,7 @@ class FrameDispatcher:
             ProbeEvent: self._probe,
             ButtonEvent: self._button,
             Status: self._status,
+            Temperature: self._temperature,  # protocol 1.1 (SPEC section 19)
         }
 
     # -- the hot path ------------------------------------------------------------------------
@@ -185,6 +187,11 @@ class FrameDispatcher:
             recovery.ask(*request, received_at)
         if not deliver:
             return
+        refusal = self.pipeline.temperatures.trigger_refusal()
+        if refusal is not None:
+            self.counters.triggers_rejected += 1
+            log.error("probe trigger %d discarded: %s", event.event_id, refusal)
+            return
         point = self.compensator.point(
             frame.seq, device_us, host, event.counts, event.flags, self.pipeline.model
         )
@@ -206,6 +213,9 @@ class FrameDispatcher:
             return
         device_us, _, host = self._times(event.time, received_at)
         self.pipeline.publish_button(ButtonChange(device_us, host, event.buttons, event.changed))
+
+    def _temperature(self, frame: Frame, received_at: float) -> None:
+        self.pipeline.set_temperatures(frame.message.celsius(), received_at)
 
     def _status(self, frame: Frame, received_at: float) -> None:
         status: Status = frame.message

@@ -12,10 +12,11 @@ import logging
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from aacmm_daemon.driver.compensation import ActiveModel
 from aacmm_daemon.driver.points import ButtonChange, Point, PointBatch, TriggerEvent
+from aacmm_daemon.driver.temperature import TemperatureMonitor
 from aacmm_daemon.kinematics import ParameterSet
 
 log = logging.getLogger(__name__)
@@ -114,6 +115,9 @@ class PointPipeline:
         self._model = ActiveModel.build(
             parameter_set_id, ParameterSet.nominal() if parameters is None else parameters
         )
+        self.temperatures = TemperatureMonitor()
+        self.temperatures.set_parameters(self._model.parameters)
+        self._model_lock = threading.Lock()  # a parameter swap and a temperature update
         self._subscribers: tuple[Subscription, ...] = ()
         self._subscribe_lock = threading.Lock()
         self._latest: PointBatch | None = None
@@ -130,8 +134,18 @@ class PointPipeline:
     # -- parameter set -----------------------------------------------------------------------
     def set_parameters(self, parameter_set_id: int, parameters: ParameterSet) -> None:
         """Atomic swap: the next batch is computed wholly with the new set."""
-        self._model = ActiveModel.build(parameter_set_id, parameters)
+        model = ActiveModel.build(parameter_set_id, parameters)
+        with self._model_lock:
+            self.temperatures.set_parameters(parameters)
+            readings = self.temperatures.readings
+            self._model = model if readings is None else model.at_temperatures(readings)
         log.info("active parameter set is now %d", parameter_set_id)
+
+    def set_temperatures(self, readings: Sequence[float | None], received_at: float) -> None:
+        """New arm temperatures: the compensation follows when they moved (thermal block)."""
+        with self._model_lock:
+            if self.temperatures.update(readings, received_at):
+                self._model = self._model.at_temperatures(readings)
 
     @property
     def parameters(self) -> tuple[int, ParameterSet]:

@@ -27,12 +27,14 @@ from aacmm_daemon.driver.pipeline import PointPipeline
 from aacmm_daemon.driver.recovery import EventRecovery
 from aacmm_daemon.driver.statistics import Counters
 from firmware_protocol import (
+    TEMPERATURE_SINCE_MINOR,
     Clock,
     GetClock,
     HostMessage,
     IdentifyReply,
     NakError,
     Ping,
+    SetTemperatureReports,
     StartStream,
 )
 
@@ -76,6 +78,7 @@ class Session(FrameDispatcher):
         self._streaming_since = math.inf
         self._next_clock_at = math.inf
         self._gaps_seen = 0
+        self._temperatures_asked = False
 
     # -- set-up ------------------------------------------------------------------------------
     def adopt(self, identity: IdentifyReply) -> int | None:
@@ -139,8 +142,19 @@ class Session(FrameDispatcher):
             self.recovery.sent(self._send(request, self._resend_done))
         elif now >= self._next_clock_at:
             self.request_clock()
+        elif not self._temperatures_asked and self._speaks_temperature():
+            self._temperatures_asked = True  # SPEC section 19; NAK 3: an arm without sensors
+            interval = self.pipeline.temperatures.interval_ms
+            self._send(SetTemperatureReports(interval), self._check_answered)
         elif not self.device_streaming and now - self.last_frame_at >= self.quiet_s:
             self._send(Ping(), self._ping_done)  # SPEC section 14: never silent for long
+
+    def _speaks_temperature(self) -> bool:
+        """A 1.1 device, once the clock is in sync (its reports are placed in time by it)."""
+        sync = self.clock_sync
+        ready = sync is not None and sync.ready
+        wanted = self.pipeline.temperatures.interval_ms > 0
+        return wanted and ready and self.identity.protocol_minor >= TEMPERATURE_SINCE_MINOR
 
     def _send(
         self, message: HostMessage, on_done: Callable[[PendingCommand], None]

@@ -42,7 +42,7 @@ def test_points_equal_probe_points_of_the_emulators_pose(rig) -> None:
     assert latest.parameter_set_id == 1 and latest.counts == tuple(expected)
     stats = r.link.stats()
     assert stats.connected and stats.state == "streaming"
-    assert (stats.firmware, stats.protocol_version) == ("1.0.0", "1.0")
+    assert (stats.firmware, stats.protocol_version) == ("1.0.0", "1.1")
     assert (stats.serial, stats.boot_id) == (arm.serial, arm.boot_id)
     assert stats.crc_errors == stats.sequence_gaps == stats.reconnects == 0
     assert stats.points_computed >= 300 and stats.frames_received > stats.points_computed - 10
