@@ -122,7 +122,8 @@ def main() -> None:
             excess_k=WARM_K,
         )
         print(
-            f'harmonics {arcsec:g}" on every coefficient, +{WARM_K:g} K, {COMPLIANCE:g} µrad/(N·m); '
+            f'harmonics {arcsec:g}" on every coefficient, +{WARM_K:g} K, '
+            f"{COMPLIANCE:g} µrad/(N·m); "
             f"validation RMS / noise floor ({NOISE_MM * 1000:g} µm per coordinate):"
         )
         for model in MODELS:
