@@ -119,6 +119,18 @@ class EmulatorSettings(BaseModel):
     """Simulate an unplug and replug periodically, seconds; None: never."""
     truth_parameters: FilePath | None = None
     """Parameter-set JSON of the arm's true geometry; None: nominal plus the paper's errors."""
+    temperature: str | None = None
+    """Temperature profile on the device clock (C, ramp:FROM:TO:S, warmup:FROM:TO:TAU_S),
+    reported as TEMPERATURE (protocol 1.1); None: an arm without sensors."""
+
+    @field_validator("temperature")
+    @classmethod
+    def _profile(cls, value: str | None) -> str | None:
+        if value is not None:
+            from aacmm_daemon.emulator.temperature import TemperatureProfile
+
+            TemperatureProfile.parse(value)
+        return value
 
 
 class Settings(BaseSettings):

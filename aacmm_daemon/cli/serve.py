@@ -30,6 +30,7 @@ EMULATOR_SETTINGS = {
     "drop_rate": "drop_rate",
     "disconnect_every": "disconnect_every_s",
     "truth": "truth_parameters",
+    "temperature": "temperature",
 }
 """Emulator flags that are also settings ([emulator] table, AACMM_EMULATOR__*)."""
 
@@ -101,6 +102,7 @@ def _emulator_arguments(args: argparse.Namespace, settings: Any) -> argparse.Nam
             None if emulator.disconnect_every_s is None else str(emulator.disconnect_every_s)
         ),
         truth=None if emulator.truth_parameters is None else str(emulator.truth_parameters),
+        temperature=emulator.temperature,
     )
     return argparse.Namespace(**values)
 

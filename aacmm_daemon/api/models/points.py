@@ -32,6 +32,11 @@ class LivePoint(Response):
     parameter_set_id: int = Field(description="id of the parameter set that computed the point")
     counts: Counts6
     flags: int = Field(description="frame flags (bit 0 probe contact, 1-2 buttons, ...)")
+    temperatures_c: list[float | None] | None = Field(
+        default=None,
+        description="the arm's sensor temperatures (°C, null: invalid sensor) when the point "
+        "was computed; null without TEMPERATURE reports (a protocol 1.0 arm)",
+    )
 
 
 class CapturedPoint(LivePoint):

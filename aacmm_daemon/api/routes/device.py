@@ -45,6 +45,7 @@ async def device(context: Context) -> object:
         "mode": "emulator" if context.emulator is not None else "serial",
         "url": context.url,
         "active_parameter_set_id": active_id,
+        "temperature": context.pipeline.temperatures.state().to_dict(),
     }
 
 
@@ -67,7 +68,8 @@ async def latest(context: Context) -> object:
             f"parameter set {point.parameter_set_id} computes no finite point at this pose: "
             "activate another parameter set"
         )
-    return point.to_dict()
+    readings = context.pipeline.temperatures.readings
+    return {**point.to_dict(), "temperatures_c": None if readings is None else list(readings)}
 
 
 @router.websocket("/points/stream")
