@@ -201,3 +201,32 @@ def test_console_entry_point(files: dict[str, Path]) -> None:
     )
     assert failed.returncode == 2 and failed.stdout == ""
     assert failed.stderr.count("\n") == 1 and "Traceback" not in failed.stderr
+
+
+def test_calibrate_with_an_error_model_and_temperatures(
+    tmp_path: Path, paper: Any, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from aacmm_daemon.kinematics.error_scenarios import thermal_block, with_errors
+
+    truth = with_errors(
+        paper.truth, seed=2, harmonics_arcsec=10.0, thermal=thermal_block(), excess_k=4.0
+    )
+    nominal = with_errors(paper.nominal, seed=0, thermal=thermal_block())
+    (tmp_path / "nominal.json").write_text(json.dumps(nominal.to_dict()), encoding="utf-8")
+    obs = write_observations(tmp_path / "obs.csv", paper.q_id, probe_points(truth, paper.q_id))
+    val = write_observations(tmp_path / "val.csv", paper.q_val, probe_points(truth, paper.q_val))
+    out = tmp_path / "report.json"
+    common = ["--nominal", str(tmp_path / "nominal.json"), "--observations", str(obs)]
+    argv = [*common, "--validation", str(val), "--out", str(out)]
+    code, text, err = run(
+        calibrate, [*argv, "--model", "dh+harmonics", "--temperatures", "24"], capsys
+    )
+    assert code == 0 and err == "", err
+    report = json.loads(out.read_text())
+    assert report["model"] == "dh+harmonics+thermal" and report["temperatures_c"] == [24.0] * 7
+    assert "h1_c1" in report["identified"] and "h1_c1" in text
+    assert report["validation"]["after"]["distance"]["max_mm"] < 1e-6
+    code, _, err = run(calibrate, [*argv, "--model", "dh+gravity"], capsys)
+    assert code == 2 and "unknown block(s) 'gravity'" in err
+    code, _, err = run(calibrate, [*argv, "--temperatures", "24,hot"], capsys)
+    assert code == 2 and "--temperatures" in err
