@@ -100,6 +100,16 @@ class DistanceObservation:
     between: tuple[str, str]
     length_mm: float
     uncertainty_mm: float | None = None
+    cte_ppm_per_k: float | None = None
+    """The bar's expansion coefficient; with `temperature_c` the length used is the
+    certificate's `length_mm` (at 20 °C) expanded to the bar's temperature."""
+    temperature_c: float | None = None
+
+    @property
+    def effective_length_mm(self) -> float:
+        if self.cte_ppm_per_k is None or self.temperature_c is None:
+            return self.length_mm
+        return self.length_mm * (1.0 + 1e-6 * self.cte_ppm_per_k * (self.temperature_c - 20.0))
 
     def __post_init__(self) -> None:
         ends = self.between
@@ -114,11 +124,20 @@ class DistanceObservation:
         object.__setattr__(self, "between", (first, second))
         object.__setattr__(self, "length_mm", check_length(self.length_mm, f"{label}: length_mm"))
         object.__setattr__(self, "uncertainty_mm", check_uncertainty(self.uncertainty_mm, label))
+        for key, low, high in (("cte_ppm_per_k", -5.0, 100.0), ("temperature_c", -40.0, 85.0)):
+            value = getattr(self, key)
+            if value is not None and (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not low <= value <= high
+            ):
+                raise CalibrationError(f"{label}: {key} must be a number in {low:g}..{high:g}")
 
     def to_dict(self) -> dict[str, object]:
         document: dict[str, object] = {"between": list(self.between), "length_mm": self.length_mm}
-        if self.uncertainty_mm is not None:
-            document["uncertainty_mm"] = self.uncertainty_mm
+        for key in ("uncertainty_mm", "cte_ppm_per_k", "temperature_c"):
+            if getattr(self, key) is not None:
+                document[key] = getattr(self, key)
         return document
 
 

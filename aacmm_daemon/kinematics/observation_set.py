@@ -158,7 +158,11 @@ def _item(kind: str, raw: Any, where: str) -> Any:
     if kind == "distances":
         entry = _entry(raw, where, ("between", "length_mm"))
         return DistanceObservation(
-            entry["between"], entry["length_mm"], entry.get("uncertainty_mm")
+            entry["between"],
+            entry["length_mm"],
+            entry.get("uncertainty_mm"),
+            entry.get("cte_ppm_per_k"),
+            entry.get("temperature_c"),
         )
     entry = _entry(raw, where, ("id", "center_radius_mm", "q_deg"))
     return SphereObservation(

@@ -70,7 +70,7 @@ class FixedPoints:
             [[ids.index(a), ids.index(b)] for a, b in (d.between for d in self.distances)],
             dtype=int,
         ).reshape(-1, 2)
-        self._lengths = np.array([d.length_mm for d in self.distances])
+        self._lengths = np.array([d.effective_length_mm for d in self.distances])
         touch = np.array([unit_mm / (p.uncertainty_mm or seat_mm) for p in self.points])
         bar = np.array([unit_mm / (d.uncertainty_mm or length_mm) for d in self.distances])
         self._row_scale = np.concatenate([np.tile(touch[self._seat], 3), bar])

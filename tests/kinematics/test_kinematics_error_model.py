@@ -222,3 +222,19 @@ def test_temperature_scales_lengths_only_where_the_block_says(poses) -> None:
     assert replace(warm, terms=replace(warm.terms, thermal=None)) == replace(
         arm, terms=replace(arm.terms, thermal=None)
     )
+
+
+def test_length_bars_expand_with_their_temperature() -> None:
+    from aacmm_daemon.kinematics import CalibrationError, DistanceObservation
+
+    bar = DistanceObservation(("a", "b"), 600.0, None, 11.5, 25.0)
+    assert bar.effective_length_mm == pytest.approx(600.0 * (1 + 11.5e-6 * 5))
+    assert bar.to_dict() == {
+        "between": ["a", "b"],
+        "length_mm": 600.0,
+        "cte_ppm_per_k": 11.5,
+        "temperature_c": 25.0,
+    }
+    assert DistanceObservation(("a", "b"), 600.0).effective_length_mm == 600.0
+    with pytest.raises(CalibrationError, match="temperature_c"):
+        DistanceObservation(("a", "b"), 600.0, None, 11.5, 300.0)
