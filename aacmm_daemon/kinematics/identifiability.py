@@ -74,6 +74,7 @@ from aacmm_daemon.kinematics.parameters import (
     ParameterSet,
     is_angle,
     is_parameter,
+    joint_of,
 )
 
 RANK_TOLERANCE = 1e-10
@@ -356,7 +357,7 @@ def check_conditioning(
         subject = "the nominal geometry itself cannot separate"
         remedy = f"no choice of poses helps (e.g. two almost parallel joint axes): {hold}"
     else:
-        joints = sorted({n[-1] for n in leading if is_parameter(n) and n[-1].isdigit()})
+        joints = sorted({str(j) for n in leading if (j := joint_of(n)) is not None})
         move = f"move joint(s) {', '.join(joints)} through a wider range" if joints else "differ"
         subject = "the poses cannot identify"
         remedy = f"add poses that {move}, or {hold}"

@@ -305,6 +305,8 @@ def identify(
     JSON document). `free` names the parameters allowed to change (default: the paper's 25);
     those the data cannot determine are fixed at `nominal` and reported with the reason.
     `validation` — (q_deg, reference_mm) or an observation set — is checked, not fitted.
+    `model` ("dh+harmonics", ...: error_model.py) names the blocks whose terms are freed by
+    default (default: the nominal's blocks); absent blocks are added at zero.
     """
     blocks = model_blocks(nominal, model)
     nominal = nominal.with_blocks(blocks)

@@ -56,6 +56,14 @@ def is_parameter(name: str) -> bool:
     return name in PARAMETER_NAMES or name in EXTENSION_NAMES
 
 
+def joint_of(name: str) -> int | None:
+    """The joint (1..6) a parameter belongs to: a3 -> 3, h2_c1 -> 2, k4 -> 4; None for others."""
+    if not is_parameter(name) or name in PROBE_NAMES or name == "cte_probe":
+        return None
+    base = name.split("_", 1)[0] if name in HARMONIC_NAMES else name
+    return int(base[len(base.rstrip("0123456789")) :])
+
+
 def external_unit(name: str) -> str:
     """mm, deg, urad/N·m or ppm/K."""
     return UNITS.get(name) or ("deg" if is_angle(name) else "mm")
