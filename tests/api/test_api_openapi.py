@@ -15,7 +15,7 @@ import pytest
 
 METHODS = {"get", "post", "put", "patch", "delete"}
 WRITES = {"post", "put", "patch", "delete"}
-UNIT_NAME = re.compile(r"_(mm|deg|hz|s|us|ms)$")
+UNIT_NAME = re.compile(r"_(mm|deg|hz|s|us|ms|c)$")
 UNIT_WORDS = re.compile(r"\b(mm|degrees?|Hz|seconds|unix|µs|microseconds|dimensionless|unitless)\b")
 PROBLEM = {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}
 

@@ -19,7 +19,7 @@ from aacmm_daemon.api.models.common import (
 )
 
 
-class LivePoint(Response):
+class PointFields(Response):
     """A compensated probe-tip point in the arm's base frame."""
 
     x_mm: float = Field(description="probe tip x in mm")
@@ -32,14 +32,19 @@ class LivePoint(Response):
     parameter_set_id: int = Field(description="id of the parameter set that computed the point")
     counts: Counts6
     flags: int = Field(description="frame flags (bit 0 probe contact, 1-2 buttons, ...)")
+
+
+class LivePoint(PointFields):
+    """The newest live point and the arm's latest temperatures."""
+
     temperatures_c: list[float | None] | None = Field(
         default=None,
-        description="the arm's sensor temperatures (°C, null: invalid sensor) when the point "
-        "was computed; null without TEMPERATURE reports (a protocol 1.0 arm)",
+        description="the arm's latest sensor temperatures in °C (null: invalid sensor); null "
+        "without TEMPERATURE reports (a protocol 1.0 arm, or before the first report)",
     )
 
 
-class CapturedPoint(LivePoint):
+class CapturedPoint(PointFields):
     """A point stored in a session."""
 
     id: int = Field(description="point id, unique across sessions, never reused")
@@ -75,7 +80,7 @@ class NoteUpdate(RequestBody):
     note: str | None = Field(max_length=4000, description="the new note; null clears it")
 
 
-class TriggerMessage(LivePoint):
+class TriggerMessage(PointFields):
     """Stream message for a probe trigger (the point latched at the trigger instant)."""
 
     type: Literal["trigger"] = "trigger"
@@ -86,7 +91,7 @@ class TriggerMessage(LivePoint):
     point_id: int | None = Field(description="the stored point's id, if stored")
 
 
-class PointMessage(LivePoint):
+class PointMessage(PointFields):
     type: Literal["point"] = "point"
 
 
