@@ -32,6 +32,7 @@ from aacmm_daemon.kinematics.artefacts import (
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.observations import ObservationBlock, ReferencePoints
 from aacmm_daemon.kinematics.parameters import JOINTS
+from aacmm_daemon.kinematics.pose_temperatures import parse_state
 from aacmm_daemon.kinematics.seats import DEFAULT_LENGTH_MM, DEFAULT_SEAT_MM, FixedPoints
 from aacmm_daemon.kinematics.spheres import DEFAULT_SPHERE_MM, Spheres
 
@@ -51,6 +52,8 @@ class ReferencePointTable:
     q_deg: np.ndarray
     xyz_mm: np.ndarray
     uncertainty_mm: np.ndarray
+    temperatures_c: tuple[object, ...] | None = None
+    """Per point: the arm's temperature when it was taken (°C, one or per sensor), or None."""
 
     def __post_init__(self) -> None:
         checked = ReferencePoints(self.q_deg, self.xyz_mm, label="reference points")
@@ -76,6 +79,9 @@ class ReferencePointTable:
             if not math.isnan(u):
                 row["uncertainty_mm"] = float(u)
             rows.append(row)
+        for row, state in zip(rows, self.temperatures_c or (), strict=False):
+            if state is not None:
+                row["temperatures_c"] = list(state)
         return rows
 
 
@@ -106,14 +112,18 @@ def _entry(value: Any, where: str, required: Sequence[str]) -> Mapping[str, Any]
 
 
 def _reference_table(entries: list[Any], where: str) -> ReferencePointTable:
-    q, xyz, spread = [], [], []
+    q, xyz, spread, temperatures = [], [], [], []
     for i, raw in enumerate(entries):
         entry = _entry(raw, f"{where}[{i}]", ("q_deg", "xyz_mm"))
         q.append(_numbers(entry["q_deg"], JOINTS, f"{where}[{i}].q_deg"))
         xyz.append(_numbers(entry["xyz_mm"], 3, f"{where}[{i}].xyz_mm"))
         given = check_uncertainty(entry.get("uncertainty_mm"), f"{where}[{i}]")
         spread.append(math.nan if given is None else given)
-    return ReferencePointTable(np.array(q), np.array(xyz), np.array(spread))
+        temperatures.append(entry.get("temperatures_c"))
+        if temperatures[-1] is not None:
+            temperatures[-1] = parse_state(temperatures[-1], f"{where}[{i}]")
+    stated = tuple(temperatures) if any(t is not None for t in temperatures) else None
+    return ReferencePointTable(np.array(q), np.array(xyz), np.array(spread), stated)
 
 
 def _count(number: int, noun: str) -> str:
@@ -350,6 +360,7 @@ class ObservationSet:
                     label="reference points",
                     distinct=False,
                     normalise=False,
+                    temperatures_c=table.temperatures_c,
                 )
             )
         if self.fixed_points:

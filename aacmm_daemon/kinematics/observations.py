@@ -10,15 +10,16 @@ looks like; its messages say which pose is wrong and what to do about it.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any, Protocol
 
 import numpy as np
 
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.forward import ForwardModel
-from aacmm_daemon.kinematics.identifiability import generic_poses, reference_jacobian
-from aacmm_daemon.kinematics.model_jacobian import model_jacobian
+from aacmm_daemon.kinematics.identifiability import generic_poses
 from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
+from aacmm_daemon.kinematics.pose_temperatures import TemperatureGroups
 from aacmm_daemon.kinematics.statistics import residual_statistics
 
 DUPLICATE_TOLERANCE_DEG = 1e-6
@@ -176,6 +177,7 @@ class ReferencePoints:
         label: str = "reference points",
         distinct: bool = True,
         normalise: bool = True,
+        temperatures_c: Sequence[Sequence[float] | None] | None = None,
     ) -> None:
         q = check_poses(q_deg, label)
         ref = _table(reference_mm, 3, "reference points (mm)", label)
@@ -200,6 +202,8 @@ class ReferencePoints:
         self._sqrt_weights = _sqrt_weights(weights, q.shape[0], label, normalise)
         self.poses = q.shape[0]
         self.equations = 3 * q.shape[0]
+        self.temperatures = TemperatureGroups(temperatures_c, self.poses, label)
+        self.structure_key = (self.kind, self.temperatures.states)
 
     def _weigh(self, values: np.ndarray) -> np.ndarray:
         if self._sqrt_weights is None:
@@ -208,7 +212,10 @@ class ReferencePoints:
 
     def errors(self, parameters: ParameterSet) -> np.ndarray:
         """(N, 3) model point minus reference point, mm: what the arm would read too much."""
-        return ForwardModel(parameters).points_rad(self.q_rad) - self.reference_mm
+        points = np.empty_like(self.reference_mm)
+        for arm, rows in self.temperatures.split(parameters):
+            points[rows] = ForwardModel(arm).points_rad(self.q_rad[rows])
+        return points - self.reference_mm
 
     def nuisance_start(self, parameters: ParameterSet) -> np.ndarray:
         return np.zeros(0)
@@ -216,7 +223,7 @@ class ReferencePoints:
     def linearise(
         self, parameters: ParameterSet, nuisance: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        points, jac = model_jacobian(parameters, self.q_rad)
+        points, jac = self.temperatures.jacobian(parameters, self.q_rad)
         residuals = points.reshape(-1) - self._reference
         arm = jac.reshape(jac.shape[0], -1).T
         return self._weigh(residuals), self._weigh(arm), np.zeros((self.equations, 0))
@@ -224,7 +231,9 @@ class ReferencePoints:
     def generic_jacobian(
         self, parameters: ParameterSet
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        arm = reference_jacobian(parameters, generic_poses())
+        poses = np.radians(generic_poses())
+        jac = self.temperatures.structural_jacobian(parameters, poses)
+        arm = jac.reshape(jac.shape[0], -1).T
         return arm, np.zeros((arm.shape[0], 0)), np.zeros(0)
 
     def point_errors(self, parameters: ParameterSet, nuisance: np.ndarray) -> np.ndarray:

@@ -112,3 +112,33 @@ def test_model_and_free_names_are_checked() -> None:
         identify(nominal, q, ref, model="dh+compliance")
     only = identify(nominal, q, ref, free=["a2", "h2_c1", "h2_s1"], model="dh+harmonics")
     assert set(only.identified) == {"a2", "h2_c1", "h2_s1"}
+
+
+def test_data_at_several_temperatures_identify_the_expansion() -> None:
+    """Reference points at 20, 26 and 32 °C: the CTEs separate from the lengths."""
+    from aacmm_daemon.kinematics import ObservationSet
+    from aacmm_daemon.kinematics.thermal import at_uniform
+
+    nominal = with_errors(ParameterSet.nominal(), seed=0, thermal=thermal_block())
+    base = with_errors(paper_truth(), seed=3, harmonics_arcsec=5.0, thermal=thermal_block())
+    true_cte = {"cte_link3": 3.0, "cte_link5": 1.0, "cte_probe": 12.0}
+    truth = base.with_values(true_cte)
+    rows = []
+    for k, celsius in enumerate((20.0, 26.0, 32.0)):
+        q = uniform_poses(40 + k, 60)
+        points = ForwardModel(at_uniform(truth, celsius)).points_rad(np.radians(q))
+        rows += [
+            {"q_deg": a.tolist(), "xyz_mm": b.tolist(), "temperatures_c": celsius}
+            for a, b in zip(q, points, strict=True)
+        ]
+    data = ObservationSet.from_dict({"reference_points": rows})
+    assert data.reference_points.to_list()[0]["temperatures_c"] == [20.0]
+    result = identify(nominal, observations=data, model="dh+harmonics+thermal")
+    assert {"cte_link3", "cte_link5", "cte_probe"} <= set(result.identified)
+    # theta6 and alpha6 are held at nominal and the lengths absorb their 0.1° (eq. 7-8): exact
+    # at one temperature, a part in 10^5 of the expansion apart across 12 K.
+    assert result.to_dict()["residuals"]["after"]["distance"]["max_mm"] < 1e-4
+    for name, value in true_cte.items():
+        assert result.parameters.value(name) == pytest.approx(value, abs=1e-3)
+    one = identify(nominal, observations={"reference_points": rows[:60]}, model="dh+thermal")
+    assert "cte_link3" in one.fixed
