@@ -13,7 +13,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,10 +25,8 @@ from aacmm_daemon.emulator.motion import (
     PoseSequence,
     SmoothTrajectory,
 )
-from aacmm_daemon.emulator.temperature import TemperatureProfile
+from aacmm_daemon.emulator.temperature import TemperatureProfile, WarmTruth
 from aacmm_daemon.kinematics import ForwardModel, ParameterSet, paper_truth
-from aacmm_daemon.kinematics.error_scenarios import thermal_block
-from aacmm_daemon.kinematics.thermal import at_temperatures
 from firmware_protocol import PROTOCOL_MAJOR, PROTOCOL_MINOR, Flag
 
 DEFAULT_COUNTS_PER_REV = 1 << 24
@@ -116,11 +114,9 @@ class EmulatedArm:
     ) -> None:
         self.truth = paper_truth() if truth is None else truth
         self.temperature = temperature
-        if temperature is not None and self.truth.terms.thermal is None:
-            self.truth = replace(
-                self.truth, terms=replace(self.truth.terms, thermal=thermal_block())
-            )
-        self._warm_models: dict[float, ForwardModel] = {}
+        self._warm = None if temperature is None else WarmTruth(self.truth, temperature)
+        if self._warm is not None:
+            self.truth = self._warm.truth
         self.seed = seed
         self.counts_per_rev = _counts_per_rev(counts_per_rev)
         try:
@@ -261,28 +257,17 @@ class EmulatedArm:
         return point
 
     # -- temperature --------------------------------------------------------------------------
-    def device_seconds(self, host_monotonic: float) -> float:
-        return (self.device_ticks(host_monotonic) - self.clock.offset_ticks) / self.clock.hz
-
     def temperatures_c(self, at: float | None = None) -> tuple[float, ...] | None:
         """Each sensor's reading (°C) at host instant `at`; None without a profile."""
-        if self.temperature is None:
+        if self._warm is None:
             return None
-        return self.temperature.readings(self.device_seconds(self.now() if at is None else at))
+        ticks = self.device_ticks(self.now() if at is None else at) - self.clock.offset_ticks
+        return self._warm.readings(ticks / self.clock.hz)
 
     def model_at(self, at: float) -> ForwardModel:
-        """The true geometry at the temperature of host instant `at` (cached per 0.1 mK)."""
+        """The true geometry at the temperature of host instant `at`."""
         readings = self.temperatures_c(at)
-        if readings is None:
-            return self._model
-        key = round(readings[0], 4)
-        model = self._warm_models.get(key)
-        if model is None:
-            if len(self._warm_models) > 256:
-                self._warm_models.clear()
-            model = ForwardModel(at_temperatures(self.truth, readings))
-            self._warm_models[key] = model
-        return model
+        return self._model if readings is None or self._warm is None else self._warm.model(readings)
 
     # -- trigger, buttons, faults ------------------------------------------------------------
     def trigger(self, at: float | None = None) -> int:

@@ -21,11 +21,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from aacmm_daemon.emulator.arm import ArmEvent, ButtonEdge, EmulatedArm, LatchedProbe
+from aacmm_daemon.emulator.temperature import TemperatureReporter
 from firmware_protocol import (
     MAX_FRAME,
     PAYLOAD_LENGTH,
     SAMPLE_RECORD,
-    TEMPERATURE_SINCE_MINOR,
     Ack,
     ButtonEvent,
     Clock,
@@ -48,20 +48,17 @@ from firmware_protocol import (
     StopStream,
     StreamDecoder,
     StreamState,
-    Temperature,
     Unknown,
     encode,
     encode_samples,
     is_command,
 )
-from firmware_protocol.messages import TEMPERATURE_SENSORS
 
 STATUS_PERIOD_S = 1.0
 IDLE_EXPIRY_S = 0.05
 """SPEC section 6 idle rule: a partial command with no byte for this long is given up."""
 SAMPLE_FRAME_BYTES = PAYLOAD_LENGTH[MessageType.SAMPLE] + 6
 EVENT_FRAME_BYTES = PAYLOAD_LENGTH[MessageType.PROBE_EVENT] + 6
-MIN_TEMPERATURE_MS, MAX_TEMPERATURE_MS = 100, 60_000
 ANSWER_FRAME_BYTES = PAYLOAD_LENGTH[MessageType.NAK] + 6
 NON_SAMPLE_ROOM = 16 * MAX_FRAME
 """Bytes of non-SAMPLE frames held beyond the caller's budget: 16 of the largest frame."""
@@ -113,8 +110,7 @@ class DeviceEngine:
         self._replay: _Replay | None = None
         self._backlog: deque[Frame] = deque()
         self._status_sent = self._status_key()
-        self._temperature_period = 0.0
-        self._next_temperature = 0.0
+        self._thermometer = TemperatureReporter()
 
     @property
     def streaming(self) -> bool:
@@ -214,7 +210,9 @@ class DeviceEngine:
             self._continue_replay(out)
             return
         elif isinstance(message, SetTemperatureReports):
-            self._temperature_reports(frame.seq, kind, message.interval_ms, now, out)
+            for reply in self._thermometer.command(self.arm, frame.seq, message.interval_ms, now):
+                self._stats.naks += isinstance(reply, Nak)
+                self._emit(reply, out)
             return
         elif not isinstance(message, Ping):
             self._nak(frame.seq, kind, NakError.UNKNOWN_COMMAND, out)
@@ -238,32 +236,6 @@ class DeviceEngine:
         self._emit(replay.answer, out)
         self._replay = None
         return True
-
-    def _temperature_reports(
-        self, seq: int, kind: int, interval_ms: int, now: float, out: list[bytes]
-    ) -> None:
-        """SPEC section 19: ACK, then the current readings, then one every interval."""
-        if self.arm.protocol_version[1] < TEMPERATURE_SINCE_MINOR:
-            self._nak(seq, kind, NakError.UNKNOWN_COMMAND, out)  # a 1.0 device
-            return
-        if interval_ms and not MIN_TEMPERATURE_MS <= interval_ms <= MAX_TEMPERATURE_MS:
-            self._nak(seq, kind, NakError.BAD_ARGUMENT, out)
-            return
-        if self.arm.temperature is None:
-            self._nak(seq, kind, NakError.NOT_ALLOWED, out)
-            return
-        self._emit(Ack(seq, kind), out)
-        self._temperature_period = interval_ms / 1000.0
-        if interval_ms:
-            self._emit(self._temperature(now), out)
-            self._next_temperature = now + self._temperature_period
-
-    def _temperature(self, now: float) -> Temperature:
-        readings = self.arm.temperatures_c(now) or ()
-        centi = [round(v * 100.0) for v in readings]
-        slots = centi + [0] * (TEMPERATURE_SENSORS - len(centi))
-        mask = (1 << len(centi)) - 1
-        return Temperature(self.arm.device_ticks(now) & 0xFFFFFFFF, len(centi), mask, tuple(slots))
 
     def _nak(self, seq: int, kind: int, error: NakError, out: list[bytes]) -> None:
         self._stats.naks += 1
@@ -309,8 +281,8 @@ class DeviceEngine:
         if self._rate:
             due.append(self.arm.host_time(self._sample_ticks(self._next_index)))
             due.append(self._next_status)
-        if self._temperature_period:
-            due.append(self._next_temperature)
+        if self._thermometer.next_due is not None:
+            due.append(self._thermometer.next_due)
         return min(due) if due else None
 
     def _sample_ticks(self, index: int) -> int:
@@ -350,10 +322,8 @@ class DeviceEngine:
             self._emit(self._status(), out)
             while self._next_status <= now:
                 self._next_status += STATUS_PERIOD_S
-        if self._temperature_period and now >= self._next_temperature:
-            self._emit(self._temperature(now), out)
-            while self._next_temperature <= now:
-                self._next_temperature += self._temperature_period
+        if self._thermometer.due(now):
+            self._emit(self._thermometer.report(self.arm, now), out)
         return out
 
     def _due_ticks(self, ticks_now: int, room: int | None) -> np.ndarray:

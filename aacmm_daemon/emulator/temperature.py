@@ -9,9 +9,28 @@ temperature of every sample.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+from aacmm_daemon.kinematics import ForwardModel, ParameterSet
+from aacmm_daemon.kinematics.error_scenarios import thermal_block
+from aacmm_daemon.kinematics.thermal import at_temperatures
+from firmware_protocol import (
+    TEMPERATURE_SINCE_MINOR,
+    Ack,
+    Message,
+    MessageType,
+    Nak,
+    NakError,
+    Temperature,
+)
+from firmware_protocol.messages import TEMPERATURE_SENSORS
+
+if TYPE_CHECKING:
+    from aacmm_daemon.emulator.arm import EmulatedArm
 
 KINDS = ("constant", "ramp", "warmup")
+MIN_INTERVAL_MS, MAX_INTERVAL_MS = 100, 60_000
 SENSORS = 6
 
 
@@ -70,3 +89,68 @@ class TemperatureProfile:
 
     def readings(self, seconds: float) -> tuple[float, ...]:
         return (self.at(seconds),) * self.sensors
+
+
+class WarmTruth:
+    """A true geometry under a profile: its forward model at each temperature, cached."""
+
+    def __init__(self, truth: ParameterSet, profile: TemperatureProfile) -> None:
+        if truth.terms.thermal is None:  # a carbon-fibre arm's CTEs
+            truth = replace(truth, terms=replace(truth.terms, thermal=thermal_block()))
+        self.truth = truth
+        self.profile = profile
+        self._models: dict[tuple[float, ...], ForwardModel] = {}
+
+    def readings(self, seconds: float) -> tuple[float, ...]:
+        return self.profile.readings(seconds)
+
+    def model(self, readings: tuple[float, ...]) -> ForwardModel:
+        """Cached per 0.1 mK: a ramp rebuilds it a few thousand times, not per sample."""
+        key = tuple(round(v, 4) for v in readings)
+        model = self._models.get(key)
+        if model is None:
+            if len(self._models) > 256:
+                self._models.clear()
+            model = self._models[key] = ForwardModel(at_temperatures(self.truth, readings))
+        return model
+
+
+class TemperatureReporter:
+    """SPEC section 19 on the device side: the reporting period and the next report due."""
+
+    def __init__(self) -> None:
+        self.period_s = 0.0
+        self.next_s = 0.0
+
+    def command(self, arm: EmulatedArm, seq: int, interval_ms: int, now: float) -> list[Message]:
+        """The answer to SET_TEMPERATURE_REPORTS: a NAK, or ACK and the current readings."""
+        kind = int(MessageType.SET_TEMPERATURE_REPORTS)
+        if arm.protocol_version[1] < TEMPERATURE_SINCE_MINOR:
+            return [Nak(seq, kind, int(NakError.UNKNOWN_COMMAND))]  # a 1.0 device
+        if interval_ms and not MIN_INTERVAL_MS <= interval_ms <= MAX_INTERVAL_MS:
+            return [Nak(seq, kind, int(NakError.BAD_ARGUMENT))]
+        if arm.temperature is None:
+            return [Nak(seq, kind, int(NakError.NOT_ALLOWED))]
+        self.period_s = interval_ms / 1000.0
+        self.next_s = now + self.period_s
+        return [Ack(seq, kind), *([self.report(arm, now)] if interval_ms else [])]
+
+    @staticmethod
+    def report(arm: EmulatedArm, now: float) -> Temperature:
+        centi = [round(v * 100.0) for v in arm.temperatures_c(now) or ()]
+        slots = tuple(centi + [0] * (TEMPERATURE_SENSORS - len(centi)))
+        return Temperature(
+            arm.device_ticks(now) & 0xFFFFFFFF, len(centi), (1 << len(centi)) - 1, slots
+        )
+
+    @property
+    def next_due(self) -> float | None:
+        return self.next_s if self.period_s else None
+
+    def due(self, now: float) -> bool:
+        """Whether a report is due at `now` (and the schedule moves past it)."""
+        if not self.period_s or now < self.next_s:
+            return False
+        while self.next_s <= now:
+            self.next_s += self.period_s
+        return True
