@@ -148,6 +148,7 @@ class Daemon:
             capture = CaptureService(store, max_age_s=max(1.0, 4 * settings.stale_timeout_s))
             pipeline = PointPipeline(trigger_sink=capture.record_trigger)
             configure_temperatures(pipeline.temperatures, settings)
+            capture.temperatures = lambda: pipeline.temperatures.readings
             parameters = ParameterService(store, pipeline)
             active = parameters.ensure_active(load_nominal(settings))
             log.info("active parameter set: %d (%s)", active.id, active.source)

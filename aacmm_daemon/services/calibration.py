@@ -27,7 +27,7 @@ _FIGURE = {True: "distance error", False: "artefact residual"}
 
 def _identify_input(data: ObservationData) -> object:
     """Validation data for `identify`: a reference pair, or an observation set."""
-    return data.references() if data.reference_only else data.observation_set()
+    return data.references() if data.plain_references else data.observation_set()
 
 
 class CalibrationService:
@@ -62,7 +62,7 @@ class CalibrationService:
         if free is not None:
             options["free"] = list(free)
         options["model"] = model
-        if fit.reference_only:
+        if fit.plain_references:
             result = identify_geometry(nominal, *fit.references(), **options)
         else:
             result = identify_geometry(nominal, observations=fit.observation_set(), **options)

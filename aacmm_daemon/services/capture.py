@@ -51,8 +51,10 @@ def point_record(
     boot_id: int | None = None,
     reference_mm: Sequence[float] | None = None,
     note: str | None = None,
+    temperatures_c: Sequence[float | None] | None = None,
 ) -> PointRecord:
     return PointRecord(
+        temperatures_c=None if temperatures_c is None else tuple(temperatures_c),
         source=source,
         seq=point.seq,
         counts=tuple(point.counts),
@@ -86,6 +88,8 @@ class CaptureService:
         self._without_session = 0
         self._failures = 0
         self._manual_points = 0
+        self.temperatures: Callable[[], Sequence[float | None] | None] = lambda: None
+        """The arm's latest temperatures, stamped on every stored point (the daemon sets it)."""
 
     def record_trigger(self, event: TriggerEvent) -> None:
         """Trigger sink: store the event's point in the open session before it is announced.
@@ -99,7 +103,11 @@ class CaptureService:
             session = self._store.open_session()
             if session is not None:
                 record = point_record(
-                    event.point, "trigger", event_id=event.event_id, boot_id=event.boot_id
+                    event.point,
+                    "trigger",
+                    event_id=event.event_id,
+                    boot_id=event.boot_id,
+                    temperatures_c=self.temperatures(),
                 )
                 try:
                     point = self._store.add_point(session.id, record)
@@ -143,7 +151,13 @@ class CaptureService:
                 f"the newest point from the arm is {age:.1f} s old (limit {self._max_age_s} s): "
                 "the arm is not streaming"
             )
-        record = point_record(point, "manual", reference_mm=reference_mm, note=note)
+        record = point_record(
+            point,
+            "manual",
+            reference_mm=reference_mm,
+            note=note,
+            temperatures_c=self.temperatures(),
+        )
         stored = self._store.add_point(session_id, record)
         with self._lock:
             self._manual_points += 1

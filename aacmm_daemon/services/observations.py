@@ -66,6 +66,8 @@ class ObservationData:
 
     reference_q_deg: list[np.ndarray] = field(default_factory=list)
     reference_mm: list[np.ndarray] = field(default_factory=list)
+    reference_temperatures: list[object] = field(default_factory=list)
+    """Per reference point: the arm's temperatures when it was taken, or None."""
     fixed_points: list[tuple[str, np.ndarray]] = field(default_factory=list)
     distances: list[tuple[str, str, float]] = field(default_factory=list)
     spheres: list[tuple[str, float, np.ndarray]] = field(default_factory=list)
@@ -74,6 +76,12 @@ class ObservationData:
     @property
     def reference_only(self) -> bool:
         return not (self.fixed_points or self.spheres)
+
+    @property
+    def plain_references(self) -> bool:
+        """Reference points alone, none with temperatures: `identify` takes (q, reference)."""
+        warm = any(t is not None for t in self.reference_temperatures)
+        return self.reference_only and not warm
 
     def references(self) -> tuple[np.ndarray, np.ndarray]:
         """(N, 6) degrees and (N, 3) mm of every reference point."""
@@ -89,7 +97,10 @@ class ObservationData:
             q, xyz = self.references()
             document["reference_points"] = [
                 {"q_deg": row, "xyz_mm": point}
-                for row, point in zip(q.tolist(), xyz.tolist(), strict=True)
+                | ({} if warm is None else {"temperatures_c": list(warm)})
+                for row, point, warm in zip(
+                    q.tolist(), xyz.tolist(), self.reference_temperatures, strict=True
+                )
             ]
         if self.fixed_points:
             document["fixed_points"] = [
@@ -141,6 +152,13 @@ def load_session(store: Store, session_id: int) -> tuple[Session, list[StoredPoi
     return session, points
 
 
+def _valid(readings: tuple[float | None, ...] | None) -> tuple[float, ...] | None:
+    """Readings with every sensor valid, or None (the set's own temperature state)."""
+    if readings is None or not readings or any(v is None for v in readings):
+        return None
+    return tuple(float(v) for v in readings if v is not None)
+
+
 def add_session(
     data: ObservationData, session: Session, points: list[StoredPoint], parameters: ParameterSet
 ) -> None:
@@ -158,6 +176,7 @@ def add_session(
         data.reference_q_deg.append(q)
         data.reference_mm.append(reference)
         referenced = [p for p in points if p.reference_mm is not None]
+        data.reference_temperatures += [_valid(p.temperatures_c) for p in referenced]
         data.contributions.append(
             Contribution(session.id, kind, "reference_points", name, _ids(referenced))
         )

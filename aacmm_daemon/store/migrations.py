@@ -126,6 +126,11 @@ MIGRATIONS: tuple[Migration, ...] = (
             )""",
         ),
     ),
+    Migration(
+        3,
+        "points: the arm's sensor temperatures when the point was taken",
+        ("ALTER TABLE points ADD COLUMN temperatures_c TEXT",),
+    ),
 )
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -49,6 +50,18 @@ class Session(_Record):
         return {**super().to_dict(), "closed": self.closed}
 
 
+def _temperatures(value: Any) -> tuple[float | None, ...] | None:
+    if value is None:
+        return None
+    try:
+        readings = tuple(None if v is None else float(v) for v in value)
+    except (TypeError, ValueError):
+        raise InvalidRecordError("temperatures_c must be a list of °C values or nulls") from None
+    if len(readings) > 16 or any(v is not None and not math.isfinite(v) for v in readings):
+        raise InvalidRecordError("temperatures_c: at most 16 finite °C values")
+    return readings
+
+
 @dataclass(frozen=True)
 class PointRecord(_Record):
     """A point to capture. Construction checks and normalises every field (numpy welcome)."""
@@ -68,6 +81,8 @@ class PointRecord(_Record):
     reference_mm: tuple[float, ...] | None = None
     note: str | None = None
     flags: int = 0
+    temperatures_c: tuple[float | None, ...] | None = None
+    """The arm's sensor temperatures (°C, None: invalid) when the point was taken."""
 
     def __post_init__(self) -> None:
         if self.source not in POINT_SOURCES:
@@ -91,6 +106,7 @@ class PointRecord(_Record):
             else values.vector("reference_mm", self.reference_mm, 3),
             "note": values.optional_text("note", self.note),
             "flags": values.integer("flags", self.flags),
+            "temperatures_c": _temperatures(self.temperatures_c),
         }
         for name, value in checked.items():
             object.__setattr__(self, name, value)

@@ -25,7 +25,7 @@ _RECORD_FIELDS = tuple(f.name for f in dataclasses.fields(PointRecord))
 
 _POINT_COLUMNS = """id, session_id, source, event_id, boot_id, seq, counts, q_deg,
     device_time_us, host_time, x_mm, y_mm, z_mm, parameter_set_id, flags, reference_mm,
-    note, created"""
+    note, created, temperatures_c"""
 
 
 def _session(row: sqlite3.Row | None) -> Session | None:
@@ -44,6 +44,7 @@ def _session(row: sqlite3.Row | None) -> Session | None:
 
 def _point(row: sqlite3.Row) -> StoredPoint:
     reference = load_json(row["reference_mm"])
+    temperatures = load_json(row["temperatures_c"])
     return StoredPoint(
         id=row["id"],
         session_id=row["session_id"],
@@ -63,6 +64,7 @@ def _point(row: sqlite3.Row) -> StoredPoint:
         reference_mm=None if reference is None else tuple(reference),
         note=row["note"],
         created=row["created"],
+        temperatures_c=None if temperatures is None else tuple(temperatures),
     )
 
 
@@ -130,8 +132,8 @@ def _insert(
     cursor = conn.execute(
         """INSERT INTO points (session_id, source, event_id, boot_id, seq, counts, q_deg,
                device_time_us, host_time, x_mm, y_mm, z_mm, parameter_set_id, flags,
-               reference_mm, note, created)
-           VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)""",
+               reference_mm, note, created, temperatures_c)
+           VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)""",
         (
             session_id,
             record.source,
@@ -150,6 +152,9 @@ def _insert(
             reference,
             record.note,
             created,
+            None
+            if record.temperatures_c is None
+            else dump_json("temperatures_c", record.temperatures_c),
         ),
     )
     fields = {name: getattr(record, name) for name in _RECORD_FIELDS}

@@ -112,9 +112,10 @@ def test_a_version_1_file_is_brought_forward_with_its_data_intact(db_path: Path)
         )
     assert _user_version(db_path) == 1
     with Store(db_path) as store:
-        assert store.schema_version == 2
+        assert store.schema_version == latest_version()
         assert [s.name for s in store.sessions()] == ["old"]
         [point] = store.points(1)
+        assert point.temperatures_c is None, "points from before version 3 have none"
         assert (point.event_id, point.boot_id, point.x_mm) == (4, 77, 1.0)
         assert store.known_boots() == {77: (None, 4)}, "T0 unknown, highest delivered kept"
         store.record_boot(77, 123, "AACMM-1")

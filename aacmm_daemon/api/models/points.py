@@ -47,6 +47,12 @@ class LivePoint(PointFields):
 class CapturedPoint(PointFields):
     """A point stored in a session."""
 
+    temperatures_c: list[float | None] | None = Field(
+        default=None,
+        description="the arm's sensor temperatures in °C when the point was stored (null: "
+        "invalid sensor); null without TEMPERATURE reports",
+    )
+
     id: int = Field(description="point id, unique across sessions, never reused")
     session_id: int
     source: Literal["trigger", "manual"] = Field(
