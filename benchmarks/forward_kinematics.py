@@ -89,43 +89,47 @@ def main() -> None:
     block_costs(truth, q)
 
 
-def _best(call: object, repeat: int = 3) -> float:
-    return min(timeit.repeat(call, number=1, repeat=repeat))  # type: ignore[arg-type]
+def _paired(base: object, other: object, repeat: int = 7) -> tuple[float, float]:
+    """Best times of two calls timed alternately, so that a busy machine slows both alike."""
+    times: tuple[list[float], list[float]] = ([], [])
+    for _ in range(repeat):
+        for call, found in zip((base, other), times, strict=True):
+            found.append(min(timeit.repeat(call, number=1, repeat=1)))  # type: ignore[arg-type]
+    return min(times[0]), min(times[1])
 
 
 def block_costs(truth: ParameterSet, q: np.ndarray) -> None:
-    """Each error-model block's cost, against the plain DH model in the same run."""
+    """Each error-model block's cost against the plain DH model, timed alternately with it."""
+    full = {"harmonics_arcsec": 10.0, "compliance_urad_per_nm": 20.0}
     arms = {
         "harmonics": with_errors(truth, seed=1, harmonics_arcsec=10.0),
         "compliance": with_errors(truth, seed=1, compliance_urad_per_nm=20.0),
         "thermal": with_errors(truth, seed=1, thermal=thermal_block(), excess_k=5.0),
-        "all three": with_errors(
-            truth,
-            seed=1,
-            harmonics_arcsec=10.0,
-            compliance_urad_per_nm=20.0,
-            thermal=thermal_block(),
-            excess_k=5.0,
-        ),
+        "all three": with_errors(truth, seed=1, thermal=thermal_block(), excess_k=5.0, **full),
     }
-    q_rad = np.radians(q)
-    small = q_rad[:100_000]
+    q_rad = np.radians(q[:200_000])
+    small = q_rad[:50_000]
     pose = [12.5, -40.0, 75.0, 10.0, -30.0, 5.0]
     base_model = ForwardModel(truth)
-    base = _best(lambda: base_model.points_rad(q_rad))
-    base_one = _best(lambda: [base_model.point_deg(pose) for _ in range(20_000)]) / 20_000
-    base_jac = _best(lambda: model_jacobian(truth, small))
-    print(f"error-model blocks (plain DH: {BATCH / base / 1e6:.2f} M poses/s batched):")
+    print("error-model blocks, each timed alternately with plain DH (best of 7):")
     for name, arm in arms.items():
         model = ForwardModel(arm)
-        batched = _best(lambda model=model: model.points_rad(q_rad))
-        one = _best(lambda model=model: [model.point_deg(pose) for _ in range(20_000)]) / 20_000
-        jac = _best(lambda arm=arm: model_jacobian(arm, small))
+        dh, batched = _paired(
+            lambda: base_model.points_rad(q_rad), lambda model=model: model.points_rad(q_rad)
+        )
+        dh_one, one = _paired(
+            lambda: [base_model.point_deg(pose) for _ in range(5_000)],
+            lambda model=model: [model.point_deg(pose) for _ in range(5_000)],
+        )
+        dh_jac, jac = _paired(
+            lambda: model_jacobian(truth, small), lambda arm=arm: model_jacobian(arm, small)
+        )
+        n = len(q_rad)
         print(
-            f"  {name:<10} batched {BATCH / batched / 1e6:.2f} M poses/s ({batched / base:.2f}x "
-            f"DH), single pose {one * 1e6:.2f} µs ({one / base_one:.2f}x), Jacobian "
-            f"{len(arm.names)} columns {len(small) / jac / 1e6:.2f} M poses/s "
-            f"({jac / base_jac:.2f}x)"
+            f"  {name:<10} batched {n / batched / 1e6:.2f} M poses/s ({batched / dh:.2f}x DH's "
+            f"{n / dh / 1e6:.2f}), single pose {one / 5_000 * 1e6:.2f} µs ({one / dh_one:.2f}x), "
+            f"Jacobian {len(arm.names)} columns {len(small) / jac / 1e6:.2f} M poses/s "
+            f"({jac / dh_jac:.2f}x)"
         )
 
 
