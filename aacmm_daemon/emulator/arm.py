@@ -25,6 +25,7 @@ from aacmm_daemon.emulator.motion import (
     PoseSequence,
     SmoothTrajectory,
 )
+from aacmm_daemon.emulator.temperature import TemperatureProfile, WarmTruth
 from aacmm_daemon.kinematics import ForwardModel, ParameterSet, paper_truth
 from firmware_protocol import PROTOCOL_MAJOR, PROTOCOL_MINOR, Flag
 
@@ -109,8 +110,13 @@ class EmulatedArm:
         event_ring_size: int = DEFAULT_EVENT_RING,
         last_event_id: int = 0,
         initial_pose: Sequence[float] = (0.0,) * JOINTS,
+        temperature: TemperatureProfile | None = None,
     ) -> None:
         self.truth = paper_truth() if truth is None else truth
+        self.temperature = temperature
+        self._warm = None if temperature is None else WarmTruth(self.truth, temperature)
+        if self._warm is not None:
+            self.truth = self._warm.truth
         self.seed = seed
         self.counts_per_rev = _counts_per_rev(counts_per_rev)
         try:
@@ -242,12 +248,26 @@ class EmulatedArm:
     # -- reference instrument ---------------------------------------------------------------
     def true_point(self, at: float | None = None) -> np.ndarray:
         """(3,) mm: where the probe tip really is, as a reference instrument reports it."""
-        q = self.q_deg_at(self.now() if at is None else at)
-        point = np.array(self._model.point_deg(q))
+        when = self.now() if at is None else at
+        q = self.q_deg_at(when)
+        point = np.array(self.model_at(when).point_deg(q))
         if self.reference_noise_mm:
             with self._lock:
                 point += self._reference_rng.normal(0.0, self.reference_noise_mm, size=3)
         return point
+
+    # -- temperature --------------------------------------------------------------------------
+    def temperatures_c(self, at: float | None = None) -> tuple[float, ...] | None:
+        """Each sensor's reading (°C) at host instant `at`; None without a profile."""
+        if self._warm is None:
+            return None
+        ticks = self.device_ticks(self.now() if at is None else at) - self.clock.offset_ticks
+        return self._warm.readings(ticks / self.clock.hz)
+
+    def model_at(self, at: float) -> ForwardModel:
+        """The true geometry at the temperature of host instant `at`."""
+        readings = self.temperatures_c(at)
+        return self._model if readings is None or self._warm is None else self._warm.model(readings)
 
     # -- trigger, buttons, faults ------------------------------------------------------------
     def trigger(self, at: float | None = None) -> int:

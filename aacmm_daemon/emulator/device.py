@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from aacmm_daemon.emulator.arm import ArmEvent, ButtonEdge, EmulatedArm, LatchedProbe
+from aacmm_daemon.emulator.temperature import TemperatureReporter
 from firmware_protocol import (
     MAX_FRAME,
     PAYLOAD_LENGTH,
@@ -41,6 +42,7 @@ from firmware_protocol import (
     Ping,
     ProbeEvent,
     ResendEvents,
+    SetTemperatureReports,
     StartStream,
     Status,
     StopStream,
@@ -108,6 +110,7 @@ class DeviceEngine:
         self._replay: _Replay | None = None
         self._backlog: deque[Frame] = deque()
         self._status_sent = self._status_key()
+        self._thermometer = TemperatureReporter()
 
     @property
     def streaming(self) -> bool:
@@ -206,6 +209,11 @@ class DeviceEngine:
             self._replay = _Replay(deque(held), answer)
             self._continue_replay(out)
             return
+        elif isinstance(message, SetTemperatureReports):
+            for reply in self._thermometer.command(self.arm, frame.seq, message.interval_ms, now):
+                self._stats.naks += isinstance(reply, Nak)
+                self._emit(reply, out)
+            return
         elif not isinstance(message, Ping):
             self._nak(frame.seq, kind, NakError.UNKNOWN_COMMAND, out)
             return
@@ -273,6 +281,8 @@ class DeviceEngine:
         if self._rate:
             due.append(self.arm.host_time(self._sample_ticks(self._next_index)))
             due.append(self._next_status)
+        if self._thermometer.next_due is not None:
+            due.append(self._thermometer.next_due)
         return min(due) if due else None
 
     def _sample_ticks(self, index: int) -> int:
@@ -312,6 +322,8 @@ class DeviceEngine:
             self._emit(self._status(), out)
             while self._next_status <= now:
                 self._next_status += STATUS_PERIOD_S
+        if self._thermometer.due(now):
+            self._emit(self._thermometer.report(self.arm, now), out)
         return out
 
     def _due_ticks(self, ticks_now: int, room: int | None) -> np.ndarray:

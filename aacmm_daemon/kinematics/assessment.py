@@ -24,7 +24,7 @@ from aacmm_daemon.kinematics.diagnostics import (
     to_degrees,
     variance_components,
 )
-from aacmm_daemon.kinematics.jacobian import INDEX
+from aacmm_daemon.kinematics.jacobian import column_index
 from aacmm_daemon.kinematics.observations import ObservationBlock
 from aacmm_daemon.kinematics.parameters import ParameterSet
 from aacmm_daemon.kinematics.robust import RobustFit
@@ -146,7 +146,7 @@ def assess(
     factors = to_degrees(unknowns)
     spread = np.sqrt(np.maximum(np.diag(covariance), 0.0)) * factors
     arm = covariance[: len(kept), : len(kept)]
-    columns = [INDEX[n] for n in kept]
+    columns = [column_index(parameters)[n] for n in kept]
     sample = workspace.sample(nominal)
     predicted = error_figures(point_variances(parameters, columns, arm, sample))
     measured_q = all_poses(blocks)

@@ -25,8 +25,8 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 from scipy.stats import chi2
 
-from aacmm_daemon.kinematics.jacobian import INDEX, internal_vector, point_jacobian
-from aacmm_daemon.kinematics.parameters import ParameterSet, is_angle
+from aacmm_daemon.kinematics.model_jacobian import model_jacobian
+from aacmm_daemon.kinematics.parameters import ParameterSet, is_angle, is_parameter
 from aacmm_daemon.kinematics.robust import Groups
 from aacmm_daemon.kinematics.solver import Solution
 
@@ -38,7 +38,7 @@ MIN_REDUNDANCY = 0.5
 
 def to_degrees(names: Sequence[str]) -> np.ndarray:
     """Per unknown: the factor from internal units (mm, rad) to mm and degrees."""
-    return np.array([math.degrees(1.0) if n in INDEX and is_angle(n) else 1.0 for n in names])
+    return np.array([math.degrees(1.0) if is_parameter(n) and is_angle(n) else 1.0 for n in names])
 
 
 def uncertainties(
@@ -52,7 +52,7 @@ def uncertainties(
     covariance = variance * np.linalg.inv(solution.normal)
     spread = np.sqrt(np.diag(covariance)) / solution.scales[: len(unknowns)]
     values = {
-        name: float(math.degrees(u) if name in INDEX and is_angle(name) else u)
+        name: float(math.degrees(u) if is_parameter(name) and is_angle(name) else u)
         for name, u in zip(unknowns, spread, strict=True)
     }
     return values, math.sqrt(variance)
@@ -107,7 +107,7 @@ def point_variances(
     """(N,) variance (mm^2) of the probe point at each pose: trace(J_p C J_p^T)."""
     if len(q_deg) == 0 or not len(columns):
         return np.zeros(len(q_deg))
-    _, jac = point_jacobian(internal_vector(parameters), np.radians(q_deg))
+    _, jac = model_jacobian(parameters, np.radians(q_deg))
     mine = jac[list(columns)].reshape(len(columns), -1)  # (k, 3N)
     per_row = np.sum((covariance @ mine) * mine, axis=0)
     return per_row.reshape(3, -1).sum(axis=0)

@@ -23,7 +23,8 @@ import numpy as np
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.forward import probe_points
 from aacmm_daemon.kinematics.identifiability import analyse_identifiability
-from aacmm_daemon.kinematics.jacobian import INDEX, internal_vector, point_jacobian
+from aacmm_daemon.kinematics.jacobian import column_index
+from aacmm_daemon.kinematics.model_jacobian import model_jacobian
 from aacmm_daemon.kinematics.observations import check_poses
 from aacmm_daemon.kinematics.parameters import PAPER_PARAMETERS, ParameterSet
 from aacmm_daemon.kinematics.workspace import (
@@ -78,7 +79,7 @@ class Guidance:
 
 def _jacobians(parameters: ParameterSet, columns: Sequence[int], q_deg: np.ndarray) -> np.ndarray:
     """(N, 3, k) probe Jacobians in internal units."""
-    _, jac = point_jacobian(internal_vector(parameters), np.radians(q_deg))
+    _, jac = model_jacobian(parameters, np.radians(q_deg))
     return np.ascontiguousarray(jac[list(columns)].transpose(2, 1, 0))
 
 
@@ -111,7 +112,7 @@ def suggest_poses(
         else check_poses(q_deg, "poses so far")
     )
     names = analyse_identifiability(parameters, free=free).kept
-    columns = [INDEX[n] for n in names]
+    columns = [column_index(parameters)[n] for n in names]
     sample = workspace.sample(parameters)
     sample_jac = _jacobians(parameters, columns, sample)
     moment = np.einsum("nca,ncb->ab", sample_jac, sample_jac) / len(sample)

@@ -36,6 +36,12 @@ from aacmm_daemon.kinematics.block_stack import (
     residual_report,
     states,
 )
+from aacmm_daemon.kinematics.error_model import (
+    BLOCK_NAMES,
+    ErrorModelError,
+    model_label,
+    parse_model,
+)
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.identifiability import (
     RANK_TOLERANCE,
@@ -43,12 +49,11 @@ from aacmm_daemon.kinematics.identifiability import (
     check_conditioning,
     gram_singular_values,
 )
-from aacmm_daemon.kinematics.jacobian import INDEX
+from aacmm_daemon.kinematics.jacobian import column_index
 from aacmm_daemon.kinematics.observation_set import DEFAULT_UNCERTAINTY_MM, ObservationSet
 from aacmm_daemon.kinematics.observations import ObservationBlock, ReferencePoints, minimum_poses
 from aacmm_daemon.kinematics.parameters import (
     PAPER_PARAMETERS,
-    PARAMETER_NAMES,
     ParameterSet,
     is_angle,
 )
@@ -112,24 +117,48 @@ class IdentificationResult:
         return report_dict(self)
 
 
-def _free_names(free: Sequence[str] | str | None) -> tuple[str, ...]:
+def _free_names(
+    free: Sequence[str] | str | None, nominal: ParameterSet, blocks: Sequence[str]
+) -> tuple[str, ...]:
+    """The free list (default: the paper's 25 and every term of the model's blocks)."""
     if free is None:
-        names: tuple[str, ...] = PAPER_PARAMETERS
+        names: tuple[str, ...] = (*PAPER_PARAMETERS, *(n for b in blocks for n in BLOCK_NAMES[b]))
     elif isinstance(free, str):
         names = tuple(n.strip() for n in free.split(",") if n.strip())
     else:
         names = tuple(free)
-    unknown = [n for n in names if n not in INDEX]
+    index = column_index(nominal)
+    unknown = [n for n in names if n not in index]
     if unknown:
         raise CalibrationError(
             f"unknown parameter name(s) in the free list: {', '.join(map(repr, unknown))}; "
-            "known names are a1..a6, d1..d6, theta1..theta6, alpha1..alpha6, "
-            "probe_x, probe_y, probe_z"
+            f"known names for model {model_label(nominal.terms.blocks)} are "
+            f"{', '.join(nominal.names)}"
         )
     if not names:
         raise CalibrationError("the free list is empty: name at least one parameter to identify")
     chosen = set(names)
-    return tuple(n for n in PARAMETER_NAMES if n in chosen)
+    return tuple(n for n in nominal.names if n in chosen)
+
+
+def model_blocks(nominal: ParameterSet, model: str | Sequence[str] | None) -> tuple[str, ...]:
+    """The blocks `model` ("dh+harmonics+compliance"...) identifies; default: the nominal's.
+
+    A block of the nominal outside the model still acts, held at its nominal values."""
+    if model is None:
+        return nominal.terms.blocks
+    try:
+        blocks = parse_model(model)
+    except ErrorModelError as exc:
+        raise CalibrationError(str(exc)) from None
+    compliance = nominal.terms.compliance
+    if "compliance" in blocks and (compliance is None or not any(compliance.masses_kg)):
+        raise CalibrationError(
+            "model with compliance: the nominal set states no link masses, so there is no "
+            "gravity moment to identify a stiffness against; add a 'compliance' block with "
+            "each link's mass_kg (and probe_mass_kg) to the nominal set"
+        )
+    return blocks
 
 
 @dataclass(frozen=True)
@@ -259,20 +288,24 @@ def not_converged(solution: Solution) -> CalibrationError:
     )
 
 
-def _gram(full: np.ndarray, names: Sequence[str], nuisance: int) -> np.ndarray:
+def _gram(
+    full: np.ndarray, names: Sequence[str], nuisance: int, index: Mapping[str, int]
+) -> np.ndarray:
     """J^T J of the artefact coordinates then `names`, from the full normal matrix, with the
     columns of no effect zero (as `without_rounding` makes them)."""
     arm = len(full) - nuisance
     diagonal = np.diag(full)[:arm]
     effect = diagonal > (RANK_TOLERANCE**2) * float(diagonal.max())
-    columns = [*range(arm, len(full)), *(INDEX[n] for n in names)]
-    keep = np.r_[np.ones(nuisance, dtype=bool), effect[[INDEX[n] for n in names]]]
+    columns = [*range(arm, len(full)), *(index[n] for n in names)]
+    keep = np.r_[np.ones(nuisance, dtype=bool), effect[[index[n] for n in names]]]
     return np.where(np.outer(keep, keep), full[np.ix_(columns, columns)], 0.0)
 
 
-def _singular_values(solution: Solution, names: Sequence[str], nuisance: int) -> tuple[float, ...]:
+def _singular_values(
+    solution: Solution, names: Sequence[str], nuisance: int, index: Mapping[str, int]
+) -> tuple[float, ...]:
     """Of the free columns at the solution, artefact positions projected out (from J^T J)."""
-    gram = _gram(solution.full_normal, names, nuisance)
+    gram = _gram(solution.full_normal, names, nuisance, index)
     return tuple(float(v) for v in gram_singular_values(gram, nuisance, solution.equations))
 
 
@@ -301,6 +334,7 @@ def identify(
     robust: RobustMode | str = "auto",
     uncertainty_mm: float | None = None,
     workspace: Workspace = DEFAULT_WORKSPACE,
+    model: str | Sequence[str] | None = None,
 ) -> IdentificationResult:
     """Identify the arm's geometry from reference points or an observation set of any kinds.
 
@@ -312,10 +346,15 @@ def identify(
     `robust`: off (least squares), huber (IRLS always) or auto (IRLS when some point is beyond
     the rejection rule of robust.py). `uncertainty_mm` is the reference instrument's standard
     uncertainty for joint angles with reference points (default 0.005 mm); `workspace` is the
-    sample the predicted error is propagated over.
+    sample the predicted error is propagated over. `model` ("dh+harmonics", ...:
+    error_model.py) names the blocks whose terms are freed by default (default: the nominal's
+    blocks); absent blocks are added at zero.
     """
     mode = check_mode(robust)
-    names = _free_names(free)
+    blocks = model_blocks(nominal, model)
+    nominal = nominal.with_blocks(blocks)
+    index = column_index(nominal)
+    names = _free_names(free, nominal, blocks)
     data = _data(q_deg, reference_mm, observations, weights, uncertainty_mm)
     blocks = data.blocks
     checked = _validation(validation)
@@ -327,7 +366,7 @@ def identify(
     start_nuisance = fit_nuisance(blocks, nominal)
     start = [b.linearise(nominal, n) for b, n in zip(blocks, start_nuisance, strict=True)]
     sensitivity = check_conditioning(
-        _gram(accumulate(start)[1], kept, len(artefact_names)),
+        _gram(accumulate(start)[1], kept, len(artefact_names), index),
         [*artefact_names, *kept],
         generic=False,
         note=_still_joints(all_poses(blocks)),
@@ -336,14 +375,14 @@ def identify(
     solution = solve(
         blocks,
         nominal,
-        [INDEX[n] for n in kept],
+        [index[n] for n in kept],
         initial=start,
         nuisance=start_nuisance,
         max_iterations=max_iterations,
     )
     if not solution.converged:
         raise not_converged(solution)
-    fit = robust_fit(blocks, solution, [INDEX[n] for n in kept], mode, max_iterations)
+    fit = robust_fit(blocks, solution, [index[n] for n in kept], mode, max_iterations)
     solution = fit.solution
     if not solution.converged:
         raise not_converged(solution)
@@ -375,7 +414,7 @@ def identify(
         fixed=structure.fixed,
         identified=tuple(kept),
         rank=structure.rank,
-        singular_values=_singular_values(solution, names, len(artefact_names)),
+        singular_values=_singular_values(solution, names, len(artefact_names), index),
         sensitivity=sensitivity,
         dependencies=structure.dependencies,
         uncertainties={n: spread[n] for n in kept},

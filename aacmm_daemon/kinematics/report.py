@@ -8,12 +8,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+from aacmm_daemon.kinematics.error_model import model_label
 from aacmm_daemon.kinematics.identifiability import (
     PREFERENCE_TOLERANCE,
     RANK_TOLERANCE,
     SENSITIVITY_TOLERANCE,
 )
-from aacmm_daemon.kinematics.parameters import PARAMETER_NAMES, is_angle
+from aacmm_daemon.kinematics.parameters import ParameterSet, external_unit
 from aacmm_daemon.kinematics.solver import STEP_TOLERANCE_MM
 from aacmm_daemon.kinematics.statistics import STAT_KEYS
 from aacmm_daemon.kinematics.structure import MOTION_TOLERANCE
@@ -30,22 +31,32 @@ def _role(name: str, result: IdentificationResult) -> str:
     return "not free"
 
 
+def _temperatures(parameters: ParameterSet) -> list[float] | None:
+    """The link temperatures (°C, links 1..6 and the probe) the data were fitted at."""
+    thermal = parameters.terms.thermal
+    if thermal is None or thermal.temperatures_c is None:
+        return None
+    return list(thermal.temperatures_c)
+
+
 def report_dict(result: IdentificationResult) -> dict[str, Any]:
     """Everything a technician or a later audit needs, in mm and degrees."""
     nominal, identified, trust = result.nominal, result.parameters, result.assessment
     table = [
         {
             "name": name,
-            "unit": "deg" if is_angle(name) else "mm",
+            "unit": external_unit(name),
             "role": _role(name, result),
             "nominal": nominal.value(name),
             "identified": identified.value(name),
             "change": identified.value(name) - nominal.value(name),
             "uncertainty": result.uncertainties.get(name),
         }
-        for name in PARAMETER_NAMES
+        for name in identified.names
     ]
     report: dict[str, Any] = {
+        "model": model_label(identified.terms.blocks),
+        "temperatures_c": _temperatures(nominal),
         "parameters": identified.to_dict(),
         "nominal": nominal.to_dict(),
         "free": list(result.free),

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from aacmm_daemon.kinematics.diagnostics import VarianceComponent
-from aacmm_daemon.kinematics.jacobian import internal_vector, point_jacobian
+from aacmm_daemon.kinematics.model_jacobian import model_jacobian
 from aacmm_daemon.kinematics.parameters import ParameterSet
 from aacmm_daemon.kinematics.workspace import Workspace, coverage, coverage_entries, joint_of
 
@@ -60,7 +60,7 @@ class Design:
 
 
 def _information(parameters: ParameterSet, columns: Sequence[int], q_deg: np.ndarray) -> np.ndarray:
-    _, jac = point_jacobian(internal_vector(parameters), np.radians(q_deg))
+    _, jac = model_jacobian(parameters, np.radians(q_deg))
     mine = jac[list(columns)].reshape(len(columns), -1)
     return mine @ mine.T
 

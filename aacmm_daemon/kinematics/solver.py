@@ -30,7 +30,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve
 
-from aacmm_daemon.kinematics.jacobian import PARAMETER_COUNT, from_internal, internal_vector
+from aacmm_daemon.kinematics.jacobian import from_internal, internal_vector
 from aacmm_daemon.kinematics.observations import ResidualBlock
 from aacmm_daemon.kinematics.parameters import ParameterSet
 
@@ -65,14 +65,16 @@ class Solution:
 def accumulate(
     pieces: Sequence[Linearisation],
 ) -> tuple[float, np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
-    """Cost, J^T J and J^T r over the 27 geometric columns and every block's nuisance, and each
-    block's own J^T J (one BLAS product per block, no copy of the tall Jacobian)."""
-    size = PARAMETER_COUNT + sum(p[2].shape[1] for p in pieces)
+    """Cost, J^T J and J^T r over the arm's columns (27 DH, then the set's error-model terms)
+    and every block's nuisance, and each block's own J^T J (one BLAS product per block, no copy
+    of the tall Jacobian)."""
+    count = pieces[0][1].shape[1] if pieces else 0
+    size = count + sum(p[2].shape[1] for p in pieces)
     normal, gradient, cost = np.zeros((size, size)), np.zeros(size), 0.0
-    column = PARAMETER_COUNT
+    column = count
     blocks = []
     for r, arm, own in pieces:
-        columns = np.r_[0:PARAMETER_COUNT, column : column + own.shape[1]]
+        columns = np.r_[0:count, column : column + own.shape[1]]
         jac = np.hstack([arm, own]) if own.shape[1] else arm
         blocks.append(jac.T @ jac)
         normal[np.ix_(columns, columns)] += blocks[-1]
@@ -112,7 +114,7 @@ class _Problem:
         self.unknowns = len(kept) + sum(n.size for n in self.nuisance)
         self.columns = np.r_[
             np.asarray(kept, dtype=int),
-            PARAMETER_COUNT : PARAMETER_COUNT + self.unknowns - len(kept),
+            self.vector.size : self.vector.size + self.unknowns - len(kept),
         ]
 
     def _moved(self, step: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:

@@ -20,6 +20,7 @@ from aacmm_daemon.kinematics import ParameterSet
 from aacmm_daemon.kinematics import identify as identify_geometry
 from aacmm_daemon.kinematics.guidance import suggest_poses
 from aacmm_daemon.kinematics.report_warnings import outliers as outliers_warning
+from aacmm_daemon.kinematics.thermal import at_readings
 from aacmm_daemon.services.errors import ActivationRefusedError, InvalidInputError, NotFoundError
 from aacmm_daemon.services.observations import ObservationData, collect
 from aacmm_daemon.services.parameters import ParameterService
@@ -33,7 +34,7 @@ _BLAS = ThreadpoolController()
 
 def _identify_input(data: ObservationData) -> object:
     """Validation data for `identify`: a reference pair, or an observation set."""
-    return data.references() if data.reference_only else data.observation_set()
+    return data.references() if data.plain_references else data.observation_set()
 
 
 def _label_points(report: dict[str, Any], data: ObservationData) -> None:
@@ -66,6 +67,8 @@ class CalibrationService:
         robust: str = "auto",
         reference_uncertainty_mm: float | None = None,
         operator: str | None = None,
+        model: str | None = None,
+        temperatures_c: Sequence[float] | None = None,
     ) -> CalibrationRecord:
         """Identify from sessions of any kinds, then store the candidate set and the report.
 
@@ -76,6 +79,7 @@ class CalibrationService:
         """
         fit_ids, check_ids = list(session_ids), list(validation_session_ids)
         nominal_id, nominal = self._parameters.active()
+        nominal = at_readings(nominal, temperatures_c)
         fit = collect(self._store, fit_ids, nominal)
         validation = collect(self._store, check_ids, nominal) if check_ids else None
         options: dict[str, Any] = {"robust": robust}
@@ -83,10 +87,11 @@ class CalibrationService:
             options["validation"] = _identify_input(validation)
         if free is not None:
             options["free"] = list(free)
+        options["model"] = model
         # One BLAS thread: a second one costs 1.4-2.2x the CPU for no gain on these sizes, and
         # the live stream and the HTTP server need the other core.
         with _BLAS.limit(limits=1):
-            if fit.reference_only and not fit.states_uncertainty:
+            if fit.plain_references and not fit.states_uncertainty:
                 result = identify_geometry(
                     nominal, *fit.references(), uncertainty_mm=reference_uncertainty_mm, **options
                 )

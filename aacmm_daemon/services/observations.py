@@ -66,6 +66,8 @@ class ObservationData:
 
     reference_q_deg: list[np.ndarray] = field(default_factory=list)
     reference_mm: list[np.ndarray] = field(default_factory=list)
+    reference_temperatures: list[list[tuple[float, ...] | None]] = field(default_factory=list)
+    """Per reference session, per reference point: the arm's temperatures then, or None."""
     fixed_points: list[tuple[str, np.ndarray]] = field(default_factory=list)
     distances: list[tuple[str, str, float]] = field(default_factory=list)
     spheres: list[tuple[str, float, np.ndarray]] = field(default_factory=list)
@@ -81,6 +83,12 @@ class ObservationData:
     def reference_only(self) -> bool:
         return not (self.fixed_points or self.spheres)
 
+    @property
+    def plain_references(self) -> bool:
+        """Reference points alone, none with temperatures: `identify` takes (q, reference)."""
+        warm = any(t is not None for group in self.reference_temperatures for t in group)
+        return self.reference_only and not warm
+
     def references(self) -> tuple[np.ndarray, np.ndarray]:
         """(N, 6) degrees and (N, 3) mm of every reference point."""
         return (
@@ -94,13 +102,15 @@ class ObservationData:
         if self.reference_q_deg:
             document["reference_points"] = [
                 {"q_deg": row, "xyz_mm": point, **_stated(u)}
-                for q, xyz, u in zip(
+                | ({} if warm is None else {"temperatures_c": list(warm)})
+                for q, xyz, u, warms in zip(
                     self.reference_q_deg,
                     self.reference_mm,
                     self.reference_uncertainty_mm,
+                    self.reference_temperatures,
                     strict=True,
                 )
-                for row, point in zip(q.tolist(), xyz.tolist(), strict=True)
+                for row, point, warm in zip(q.tolist(), xyz.tolist(), warms, strict=True)
             ]
         stated = self.uncertainty_mm
         if self.fixed_points:
@@ -178,6 +188,13 @@ def load_session(store: Store, session_id: int) -> tuple[Session, list[StoredPoi
     return session, points
 
 
+def _valid(readings: tuple[float | None, ...] | None) -> tuple[float, ...] | None:
+    """Readings with every sensor valid, or None (the set's own temperature state)."""
+    if readings is None or not readings or any(v is None for v in readings):
+        return None
+    return tuple(float(v) for v in readings if v is not None)
+
+
 def add_session(
     data: ObservationData, session: Session, points: CalibrationPoints, parameters: ParameterSet
 ) -> None:
@@ -197,6 +214,9 @@ def add_session(
         data.reference_mm.append(reference)
         data.reference_uncertainty_mm.append(stated)
         referenced = tuple(i for i, r in zip(points.ids, points.referenced, strict=True) if r)
+        data.reference_temperatures.append(
+            [_valid(t) for t, r in zip(points.temperatures_c, points.referenced, strict=True) if r]
+        )
         data.contributions.append(
             Contribution(session.id, kind, "reference_points", name, referenced)
         )

@@ -134,6 +134,11 @@ MIGRATIONS: tuple[Migration, ...] = (
             "ALTER TABLE probes ADD COLUMN axis TEXT",
         ),
     ),
+    Migration(
+        4,
+        "points: the arm's sensor temperatures when the point was taken",
+        ("ALTER TABLE points ADD COLUMN temperatures_c TEXT",),
+    ),
 )
 
 

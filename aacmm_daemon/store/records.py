@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -51,6 +52,18 @@ class Session(_Record):
         return {**super().to_dict(), "closed": self.closed}
 
 
+def _temperatures(value: Any) -> tuple[float | None, ...] | None:
+    if value is None:
+        return None
+    try:
+        readings = tuple(None if v is None else float(v) for v in value)
+    except (TypeError, ValueError):
+        raise InvalidRecordError("temperatures_c must be a list of °C values or nulls") from None
+    if len(readings) > 16 or any(v is not None and not math.isfinite(v) for v in readings):
+        raise InvalidRecordError("temperatures_c: at most 16 finite °C values")
+    return readings
+
+
 @dataclass(frozen=True)
 class PointRecord(_Record):
     """A point to capture. Construction checks and normalises every field (numpy welcome)."""
@@ -72,6 +85,8 @@ class PointRecord(_Record):
     flags: int = 0
     ijk: tuple[float, ...] | None = None
     """Probe direction (unit, tip towards the arm); None for points stored without one."""
+    temperatures_c: tuple[float | None, ...] | None = None
+    """The arm's sensor temperatures (°C, None: invalid) when the point was taken."""
 
     def __post_init__(self) -> None:
         if self.source not in POINT_SOURCES:
@@ -96,6 +111,7 @@ class PointRecord(_Record):
             "note": values.optional_text("note", self.note),
             "flags": values.integer("flags", self.flags),
             "ijk": None if self.ijk is None else values.vector("ijk", self.ijk, 3),
+            "temperatures_c": _temperatures(self.temperatures_c),
         }
         for name, value in checked.items():
             object.__setattr__(self, name, value)
@@ -205,6 +221,8 @@ class CalibrationPoints:
     q_deg: np.ndarray
     reference_mm: np.ndarray
     referenced: np.ndarray
+    temperatures_c: tuple[tuple[float | None, ...] | None, ...] = ()
+    """Per point: the arm's sensor temperatures when it was taken (°C, None: not known)."""
 
     def __len__(self) -> int:
         return len(self.ids)

@@ -29,7 +29,7 @@ _RECORD_FIELDS = tuple(f.name for f in dataclasses.fields(PointRecord))
 
 _POINT_COLUMNS = """id, session_id, source, event_id, boot_id, seq, counts, q_deg,
     device_time_us, host_time, x_mm, y_mm, z_mm, parameter_set_id, flags, reference_mm,
-    note, created, ijk"""
+    note, created, ijk, temperatures_c"""
 
 
 def _session(row: sqlite3.Row | None) -> Session | None:
@@ -49,6 +49,7 @@ def _session(row: sqlite3.Row | None) -> Session | None:
 def _point(row: sqlite3.Row) -> StoredPoint:
     reference = load_json(row["reference_mm"])
     ijk = load_json(row["ijk"])
+    temperatures = load_json(row["temperatures_c"])
     return StoredPoint(
         id=row["id"],
         session_id=row["session_id"],
@@ -69,6 +70,7 @@ def _point(row: sqlite3.Row) -> StoredPoint:
         note=row["note"],
         created=row["created"],
         ijk=None if ijk is None else tuple(ijk),
+        temperatures_c=None if temperatures is None else tuple(temperatures),
     )
 
 
@@ -136,8 +138,8 @@ def _insert(
     cursor = conn.execute(
         """INSERT INTO points (session_id, source, event_id, boot_id, seq, counts, q_deg,
                device_time_us, host_time, x_mm, y_mm, z_mm, parameter_set_id, flags,
-               reference_mm, note, created, ijk)
-           VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)""",
+               reference_mm, note, created, ijk, temperatures_c)
+           VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)""",
         (
             session_id,
             record.source,
@@ -157,6 +159,9 @@ def _insert(
             record.note,
             created,
             None if record.ijk is None else dump_json("ijk", record.ijk),
+            None
+            if record.temperatures_c is None
+            else dump_json("temperatures_c", record.temperatures_c),
         ),
     )
     fields = {name: getattr(record, name) for name in _RECORD_FIELDS}
@@ -202,13 +207,14 @@ def calibration_points(conn: sqlite3.Connection, session_id: int) -> Calibration
     if conn.execute("SELECT 1 FROM sessions WHERE id = ?", (session_id,)).fetchone() is None:
         return None
     rows = conn.execute(
-        "SELECT id, q_deg, coalesce(reference_mm, 'null') FROM points WHERE session_id = ? "
-        "ORDER BY id",
+        "SELECT id, q_deg, coalesce(reference_mm, 'null'), coalesce(temperatures_c, 'null') "
+        "FROM points WHERE session_id = ? ORDER BY id",
         (session_id,),
     ).fetchall()
     ids = tuple(int(row[0]) for row in rows)
     q = json.loads("[" + ",".join(row[1] for row in rows) + "]")
     references = json.loads("[" + ",".join(row[2] for row in rows) + "]")
+    temperatures = json.loads("[" + ",".join(row[3] for row in rows) + "]")
     referenced = [r is not None for r in references]
     xyz = [r if r is not None else [math.nan] * 3 for r in references]
     return CalibrationPoints(
@@ -216,6 +222,7 @@ def calibration_points(conn: sqlite3.Connection, session_id: int) -> Calibration
         q_deg=np.array(q, dtype=float).reshape(-1, 6),
         reference_mm=np.array(xyz, dtype=float).reshape(-1, 3),
         referenced=np.array(referenced, dtype=bool),
+        temperatures_c=tuple(None if t is None else tuple(t) for t in temperatures),
     )
 
 

@@ -58,6 +58,8 @@ async def calibrate(body: CalibrationRequest, request: Request, context: Context
         robust=body.robust,
         reference_uncertainty_mm=body.reference_uncertainty_mm,
         operator=body.operator,
+        model=body.model,
+        temperatures_c=body.temperatures_c,
     )
     record = await anyio.to_thread.run_sync(run, limiter=request.app.state.calibration_limiter)
     return report_payload(record)
