@@ -47,6 +47,9 @@ class TemperatureState:
     drift_k: float | None
     rate_k_per_min: float | None
     refusal: str | None
+    """Why the temperature is outside its limits (a warning); None while within them."""
+    refuse_triggers: bool = False
+    """Whether triggers are discarded while `refusal` is set (temperature_refuse_triggers)."""
 
     def to_dict(self) -> dict[str, object]:
         return {
@@ -54,7 +57,8 @@ class TemperatureState:
             "reference_c": None if self.reference_c is None else list(self.reference_c),
             "drift_k": self.drift_k,
             "rate_k_per_min": self.rate_k_per_min,
-            "refusing_triggers": self.refusal is not None,
+            "out_of_limits": self.refusal is not None,
+            "refusing_triggers": self.refusal is not None and self.refuse_triggers,
             "reason": self.refusal,
         }
 
@@ -155,7 +159,13 @@ class TemperatureMonitor:
                 f"{self.max_rate_k_per_min:g} K/min): wait until it has warmed up"
             )
         return TemperatureState(
-            self._readings, self._received_at, self._reference, drift, rate, refusal
+            self._readings,
+            self._received_at,
+            self._reference,
+            drift,
+            rate,
+            refusal,
+            self.refuse_triggers,
         )
 
     def _log(self, state: TemperatureState) -> None:
