@@ -165,6 +165,17 @@ class ArmLink:
         """True once streaming (within ``timeout`` seconds)."""
         return self._connected.wait(timeout)
 
+    def sync(self, timeout: float = 30.0) -> bool:
+        """A PING round trip behind every command in flight or due: True once it is
+        acknowledged, so everything the arm sent before (replays included) has been handled.
+        False if the link is not streaming or the answer does not come within ``timeout``."""
+        session = self._session
+        if session is None or self._state not in (LinkState.STREAMING, LinkState.IDLE):
+            return False
+        done = threading.Event()
+        session.barriers.append(done)
+        return done.wait(timeout)
+
     def stats(self) -> LinkStats:
         identity, pipeline = self._identity, self.pipeline
         with self._totals_lock:  # a connection's counters move to the totals as it closes

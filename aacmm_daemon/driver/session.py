@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
+from collections import deque
 from collections.abc import Callable
 
 from aacmm_daemon.driver.clocksync import ClockSync
@@ -76,6 +78,8 @@ class Session(FrameDispatcher):
         self._streaming_since = math.inf
         self._next_clock_at = math.inf
         self._gaps_seen = 0
+        self.barriers: deque[threading.Event] = deque()
+        """Set once a PING sent after every command before it is acknowledged (`ArmLink.sync`)."""
 
     # -- set-up ------------------------------------------------------------------------------
     def adopt(self, identity: IdentifyReply) -> int | None:
@@ -137,6 +141,9 @@ class Session(FrameDispatcher):
             self._send(StartStream(self._rate), self._restart_done)
         elif (request := self.recovery.due(now)) is not None:
             self.recovery.sent(self._send(request, self._resend_done))
+        elif self.barriers:
+            waiting = [self.barriers.popleft() for _ in range(len(self.barriers))]
+            self._send(Ping(), lambda pending: self._barrier_done(pending, waiting))
         elif now >= self._next_clock_at:
             self.request_clock()
         elif not self.device_streaming and now - self.last_frame_at >= self.quiet_s:
@@ -152,6 +159,11 @@ class Session(FrameDispatcher):
         if pending.failed and self.failure is None:
             self.failure = pending.describe()
         return not pending.failed
+
+    def _barrier_done(self, pending: PendingCommand, waiting: list[threading.Event]) -> None:
+        if self._check_answered(pending) and pending.acked:
+            for event in waiting:
+                event.set()
 
     def _ping_done(self, pending: PendingCommand) -> None:
         self._check_answered(pending)

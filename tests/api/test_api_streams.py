@@ -1,11 +1,16 @@
-"""Live streams: every probe trigger reaches the open session and each client exactly once."""
+"""Live streams: every probe trigger reaches the open session and each client exactly once.
+
+Nothing here counts messages in a wall-clock window: a test waits (with a generous timeout)
+for what it expects, and the rate of a stream is checked on the device clock, which the load
+of the machine cannot stretch.
+"""
 
 from __future__ import annotations
 
 import asyncio
 import json
-import time
-from collections import Counter
+import threading
+from collections.abc import Callable
 from typing import Any
 
 import httpx
@@ -13,36 +18,52 @@ import websockets
 from api_helpers import RunningDaemon, move_to
 
 TRIGGERS = 5
+TIMEOUT_S = 30.0
+"""How long a test waits for what must come: generous, so a loaded machine only slows it."""
 
 
-async def collect(
-    ws: Any, until: float, kinds: Counter[str], triggers: list[dict[str, Any]]
-) -> None:
-    while (remaining := until - time.monotonic()) > 0:
-        try:
-            message = json.loads(await asyncio.wait_for(ws.recv(), remaining))
-        except TimeoutError:
-            return
-        kinds[message["type"]] += 1
-        if message["type"] == "trigger":
-            triggers.append(message)
+async def receive_until(
+    ws: Any, done: Callable[[list[dict[str, Any]]], bool], timeout_s: float = TIMEOUT_S
+) -> list[dict[str, Any]]:
+    """Messages until ``done(messages so far)``; fails after ``timeout_s``."""
+    messages: list[dict[str, Any]] = []
+    async with asyncio.timeout(timeout_s):
+        while not done(messages):
+            messages.append(json.loads(await ws.recv()))
+    return messages
 
 
-def sse_triggers(emulated: RunningDaemon, expected: int, timeout_s: float) -> list[dict[str, Any]]:
+def of_type(messages: list[dict[str, Any]], kind: str) -> list[dict[str, Any]]:
+    return [m for m in messages if m["type"] == kind]
+
+
+def assert_spaced(points: list[dict[str, Any]], rate_hz: float) -> None:
+    """Decimation on the device clock: the k-th point after the first is at least k periods on
+    (each point is due one period after the previous one's due time, or later)."""
+    period_us = 1e6 / rate_hz
+    times = [p["device_time_us"] for p in points]
+    for k in range(1, len(times)):
+        assert times[k] - times[0] >= k * period_us, (k, times)
+
+
+def sse_triggers(
+    emulated: RunningDaemon, expected: int, subscribed: threading.Event
+) -> list[dict[str, Any]]:
     found: list[dict[str, Any]] = []
     with (
-        httpx.Client(base_url=emulated.base_url, timeout=timeout_s) as client,
+        httpx.Client(base_url=emulated.base_url, timeout=TIMEOUT_S) as client,
         client.stream("GET", "/v1/points/events", params={"rate_hz": 2}) as response,
     ):
         assert response.headers["content-type"].startswith("text/event-stream")
         event = None
-        deadline = time.monotonic() + timeout_s
         for line in response.iter_lines():
-            if line.startswith("event: "):
+            if line.startswith(": aacmm-daemon"):
+                subscribed.set()  # the first comment comes once the subscription exists
+            elif line.startswith("event: "):
                 event = line.removeprefix("event: ")
             elif line.startswith("data: ") and event == "trigger":
                 found.append(json.loads(line.removeprefix("data: ")))
-            if len(found) >= expected or time.monotonic() > deadline:
+            if len(found) >= expected:
                 break
     return found
 
@@ -53,24 +74,27 @@ def test_each_trigger_reaches_the_session_and_the_stream_once(
     move_to(http, [5, -30, 45, 10, 60, -20])
     session_id = http.post("/v1/sessions", json={"name": "triggers"}).json()["id"]
 
-    async def scenario() -> tuple[list[int], Counter[str], list[dict[str, Any]]]:
-        kinds: Counter[str] = Counter()
-        triggers: list[dict[str, Any]] = []
+    async def scenario() -> tuple[list[int], list[dict[str, Any]]]:
         uri = f"{emulated.ws_url}/v1/points/stream?rate_hz=20"
         async with websockets.connect(uri) as ws:
-            await asyncio.sleep(0.1)
+            first = await receive_until(ws, lambda ms: bool(of_type(ms, "point")))
             async with httpx.AsyncClient(base_url=emulated.base_url) as client:
                 ids = []
                 for _ in range(TRIGGERS):
                     response = await client.post("/v1/emulator/trigger")
                     assert response.status_code == 200
                     ids.append(response.json()["event_id"])
-            await collect(ws, time.monotonic() + 1.0, kinds, triggers)
-        return ids, kinds, triggers
 
-    ids, kinds, triggers = asyncio.run(scenario())
+            def done(ms: list[dict[str, Any]]) -> bool:
+                return len(of_type(ms, "trigger")) >= TRIGGERS and len(of_type(ms, "point")) >= 10
+
+            rest = await receive_until(ws, done)
+        return ids, first + rest
+
+    ids, messages = asyncio.run(scenario())
+    triggers = of_type(messages, "trigger")
     assert sorted(m["event_id"] for m in triggers) == sorted(ids)
-    assert 5 <= kinds["point"] <= 40  # about 20 Hz for a little over a second
+    assert_spaced(of_type(messages, "point"), 20.0)
 
     points = http.get(f"/v1/sessions/{session_id}/points").json()["points"]
     stored = [p for p in points if p["source"] == "trigger"]
@@ -89,39 +113,49 @@ def test_server_sent_events_carry_the_same_trigger_messages(
 ) -> None:
     http.post("/v1/sessions", json={"name": "sse"})
     result: list[dict[str, Any]] = []
+    subscribed = threading.Event()
 
     async def scenario() -> None:
-        listener = asyncio.create_task(asyncio.to_thread(sse_triggers, emulated, 2, 10.0))
-        await asyncio.sleep(0.3)
+        listener = asyncio.create_task(asyncio.to_thread(sse_triggers, emulated, 2, subscribed))
+        assert await asyncio.to_thread(subscribed.wait, TIMEOUT_S)
         async with httpx.AsyncClient(base_url=emulated.base_url) as client:
             ids = [(await client.post("/v1/emulator/trigger")).json()["event_id"] for _ in "ab"]
-        result.extend(await listener)
+        result.extend(await asyncio.wait_for(listener, TIMEOUT_S))
         assert [m["event_id"] for m in result] == ids
 
     asyncio.run(scenario())
     assert all(m["type"] == "trigger" and m["point_id"] is not None for m in result)
 
 
+READER_POINTS = 2000
+"""Points the reading client must get after the trigger: two seconds of the arm's stream,
+many times what the stuck client's socket buffers hold."""
+
+
 def test_a_client_that_does_not_read_holds_up_nobody(
     emulated: RunningDaemon, http: httpx.Client
 ) -> None:
-    async def scenario() -> tuple[Counter[str], list[dict[str, Any]]]:
-        kinds: Counter[str] = Counter()
-        triggers: list[dict[str, Any]] = []
+    async def scenario() -> list[dict[str, Any]]:
         base = f"{emulated.ws_url}/v1/points/stream"
         async with (
-            websockets.connect(f"{base}?rate_hz=0", max_queue=1, close_timeout=0.2),
+            websockets.connect(f"{base}?rate_hz=0", max_queue=1, close_timeout=0.2) as stuck,
             websockets.connect(f"{base}?rate_hz=0") as reader,
         ):
-            await asyncio.sleep(0.5)
+            await receive_until(stuck, bool)  # subscribed; it reads nothing more
+            await receive_until(reader, bool)
             async with httpx.AsyncClient(base_url=emulated.base_url) as client:
                 await client.post("/v1/emulator/trigger")
-            await collect(reader, time.monotonic() + 1.0, kinds, triggers)
-        return kinds, triggers
 
-    kinds, triggers = asyncio.run(scenario())
-    assert len(triggers) == 1
-    assert kinds["point"] > 300  # the arm streams 1000 points/s; the reader keeps up
+            def done(ms: list[dict[str, Any]]) -> bool:
+                return bool(of_type(ms, "trigger")) and len(ms) > READER_POINTS
+
+            return await receive_until(reader, done)
+
+    messages = asyncio.run(scenario())
+    assert len(of_type(messages, "trigger")) == 1
+    points = of_type(messages, "point")
+    times = [p["device_time_us"] for p in points]
+    assert times == sorted(times) and len(points) >= READER_POINTS
 
 
 def test_stream_rate_is_validated(emulated: RunningDaemon) -> None:

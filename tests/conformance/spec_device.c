@@ -6,7 +6,10 @@
  *
  * It opens a new pseudo-terminal, prints "PTY <path>" on stdout and then behaves as an arm
  * holding a fixed pose. On SIGTERM/SIGINT (or after --lifetime-s) it prints one "STATS ..."
- * line with its own receive counters, so a test can check the host's encoder as well.
+ * line with its own receive counters, so a test can check the host's encoder as well. Two
+ * moments a test may wait for are announced as they happen, "NOTE overrun" (the first SAMPLE
+ * dropped), "NOTE probes-done" (the last trigger of --probe-count fired) and "NOTE expired"
+ * (the idle rule freed a partial frame), so no test has to guess how long they take.
  *
  * Build: gcc -std=c99 -O2 -Wall -Wextra -o spec_device spec_device.c
  */
@@ -193,6 +196,7 @@ struct device {
     uint32_t skips; /* discarded non-SAMPLE frames whose SEQ values are not yet consumed */
     int overrun_pending;
     uint32_t overruns;
+    int overrun_noted;
     unsigned long tx_frames, tx_lost;
     /* streaming */
     int streaming;
@@ -211,6 +215,13 @@ static void on_signal(int sig)
 {
     (void)sig;
     g_stop = 1;
+}
+
+/* A moment a test waits for, on stdout at once. */
+static void note(const char *what)
+{
+    printf("NOTE %s\n", what);
+    fflush(stdout);
 }
 
 static void die(const char *what)
@@ -332,6 +343,10 @@ static void emit_sample(struct device *d, uint64_t tick)
         pop(&d->samples, &dropped);
         d->overruns++;
         d->overrun_pending = 1;
+        if (!d->overrun_noted) {
+            d->overrun_noted = 1;
+            note("overrun");
+        }
     }
     push(&d->samples, &m);
 }
@@ -355,6 +370,8 @@ static void fire_probe(struct device *d, uint64_t tick)
         put_u32(p + 8 + 4 * j, d->cfg.counts[j]);
     put_u16(p + 32, F_PROBE_CONTACT);
     send_prio(d, T_PROBE_EVENT, p, PROBE_LEN, 0);
+    if (d->cfg.probe_count && id - d->cfg.events_issued == d->cfg.probe_count)
+        note("probes-done");
 }
 
 static int event_held(const struct device *d, uint32_t id)
@@ -549,6 +566,7 @@ static void rx_idle(struct device *d, uint64_t now)
         return;
     while (d->rx_n > 0) {
         d->rxc.expired++;
+        note("expired");
         d->rxc.bytes_discarded++;
         rx_discard(d, 1);
         rx_run(d);

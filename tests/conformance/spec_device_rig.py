@@ -8,6 +8,7 @@ clock, counts per rev that differ per joint, a pose that includes the +180 degre
 from __future__ import annotations
 
 import math
+import queue
 import re
 import shutil
 import signal
@@ -122,6 +123,30 @@ class SpecDevice:
             self.process.kill()
             raise RuntimeError(f"spec_device did not announce its pty: {line!r}")
         self.path = line.split(maxsplit=1)[1].strip()
+        self._lines: queue.Queue[str | None] = queue.Queue()
+        self._output: list[str] = []
+        self._reader = threading.Thread(target=self._read_output, daemon=True)
+        self._reader.start()
+
+    def _read_output(self) -> None:
+        assert self.process.stdout is not None
+        for line in self.process.stdout:
+            self._lines.put(line)
+        self._lines.put(None)
+
+    def wait_note(self, what: str, timeout_s: float = 30.0) -> None:
+        """Block until the device announces ``NOTE what`` (a moment of its own timeline)."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                line = self._lines.get(timeout=max(0.0, deadline - time.monotonic()))
+            except queue.Empty:
+                raise AssertionError(f"the device never said {what!r}") from None
+            if line is None:
+                raise AssertionError(f"the device exited before saying {what!r}")
+            self._output.append(line)
+            if line.strip() == f"NOTE {what}":
+                return
 
     def pause(self) -> None:
         """Freeze the firmware (a hung arm): the host sees silence, then a late burst."""
@@ -134,8 +159,11 @@ class SpecDevice:
         if self.process.poll() is None:
             self.process.send_signal(signal.SIGCONT)
             self.process.terminate()
-        out, _ = self.process.communicate(timeout=5)
-        match = re.search(r"^STATS (.*)$", out, re.MULTILINE)
+        self.process.wait(timeout=5)
+        self._reader.join(5)
+        while (line := self._lines.get_nowait() if not self._lines.empty() else None) is not None:
+            self._output.append(line)
+        match = re.search(r"^STATS (.*)$", "".join(self._output), re.MULTILINE)
         if match is None:
             return {}
         return {k: int(v) for k, v in (item.split("=") for item in match.group(1).split())}

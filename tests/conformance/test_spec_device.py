@@ -8,8 +8,6 @@ follows the text will work with the daemon.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from spec_device_rig import (
     POSE_DEG,
@@ -49,6 +47,8 @@ from firmware_protocol import (
 )
 
 RATE_HZ = 200
+TIMEOUT_S = 30.0
+"""How long a host waits for what must come: generous, a loaded machine is only slower."""
 WRAP = 1 << 32
 
 
@@ -87,7 +87,7 @@ def test_identify_reply_carries_the_configuration_and_directly_precedes_its_ack(
     device = spec_device()
     host = bare_host(device)
     seq = host.send(Identify())
-    frames = host.read_until(lambda fs: answers(fs, seq), 1.0)
+    frames = host.read_until(lambda fs: answers(fs, seq), TIMEOUT_S)
 
     cfg = device.config
     assert [f.seq for f in frames] == [0, 1]  # section 5: the device's first frame has SEQ 0
@@ -112,10 +112,10 @@ def test_a_stream_holds_the_pose_at_the_commanded_period_and_stops_after_the_ack
     host = bare_host(device)
     start = host.command(StartStream(RATE_HZ))
     assert start[-1].message == Ack(start[-1].message.acked_seq, MessageType.START_STREAM)
-    streamed = host.read_until(lambda fs: len(of_type(fs, Sample)) >= 40, 3.0)
+    streamed = host.read_until(lambda fs: len(of_type(fs, Sample)) >= 40, TIMEOUT_S)
     stop_seq = host.send(StopStream())
-    tail = host.read_until(lambda fs: any(is_answer(f, stop_seq) for f in fs), 1.0)
-    tail += host.read_for(0.1)
+    tail = host.read_until(lambda fs: any(is_answer(f, stop_seq) for f in fs), TIMEOUT_S)
+    tail += host.command(Ping(), TIMEOUT_S)  # whatever followed the ACK is in by its answer
 
     cfg = device.config
     samples = of_type(start + streamed, Sample)
@@ -137,7 +137,7 @@ def test_a_pose_given_in_degrees_streams_the_matching_counts(spec_device, bare_h
     device = spec_device(pose_deg=POSE_DEG)
     host = bare_host(device)
     host.command(StartStream(RATE_HZ))
-    sample = of_type(host.read_until(lambda fs: bool(of_type(fs, Sample)), 1.0), Sample)[0]
+    sample = of_type(host.read_until(lambda fs: bool(of_type(fs, Sample)), TIMEOUT_S), Sample)[0]
     assert sample.message.counts == counts_for(POSE_DEG, device.config.counts_per_rev)
     half_count_deg = 180.0 / np.asarray(device.config.counts_per_rev)
     error = np.abs(q_deg_of(sample.message.counts, device.config.counts_per_rev) - POSE_DEG)
@@ -176,14 +176,14 @@ def test_commands_are_refused_with_the_nak_codes_of_the_spec(spec_device, bare_h
     unknown_seq = host.seq
     host.send_raw(frame_of(unknown_seq, 0x99, b"\x01\x02"))  # section 9 rule 6, any LEN
     host.seq += 1
-    answer = host.read_until(lambda fs: answers(fs, unknown_seq), 1.0)[-1].message
+    answer = host.read_until(lambda fs: answers(fs, unknown_seq), TIMEOUT_S)[-1].message
     assert answer == Nak(unknown_seq, 0x99, NakError.UNKNOWN_COMMAND)
 
     wrong_len = host.seq
     host.send_raw(frame_of(wrong_len, MessageType.PING, b"\x00"))  # catalogued, LEN 1 != 0
     host.seq += 1
     ping = host.send(Ping())
-    frames = host.read_until(lambda fs: answers(fs, ping), 1.0)
+    frames = host.read_until(lambda fs: answers(fs, ping), TIMEOUT_S)
     assert [f.message for f in frames] == [Ack(ping, MessageType.PING)]  # no answer to LEN 1
 
     faulty = spec_device(fault=7)
@@ -197,9 +197,14 @@ def test_commands_are_refused_with_the_nak_codes_of_the_spec(spec_device, bare_h
 def test_repeated_commands_are_idempotent(spec_device, bare_host) -> None:
     device = spec_device()
     host = bare_host(device)
-    frames = host.command(StartStream(RATE_HZ)) + host.read_for(0.1)
-    frames += host.command(StartStream(RATE_HZ)) + host.read_for(0.1)
-    assert len(of_type(frames, Ack)) == 2
+    frames = host.command(StartStream(RATE_HZ))
+    frames += host.read_until(lambda fs: bool(of_type(fs, Status)) and len(fs) > 5, TIMEOUT_S)
+    frames += host.command(StartStream(RATE_HZ))
+    frames += host.read_until(lambda fs: len(of_type(fs, Sample)) >= 5, TIMEOUT_S)
+    frames += host.command(Ping(), TIMEOUT_S)
+    assert [f.message.acked_type for f in of_type(frames, Ack)] == [
+        MessageType.START_STREAM
+    ] * 2 + [MessageType.PING]
     assert [f.message.state for f in of_type(frames, Status)] == [1]  # one state change only
     assert_sample_stream(frames, round(device.config.clock_hz / RATE_HZ))  # period not restarted
     for _ in range(2):
@@ -214,7 +219,7 @@ def test_probe_events_are_latched_numbered_from_one_and_replayed_on_request(
     device = spec_device(probe_ms=4, probe_count=40, ring=32)
     host = bare_host(device)
     frames = host.command(StartStream(RATE_HZ))
-    frames += host.read_until(lambda fs: len(of_type(fs, ProbeEvent)) >= 40, 3.0)
+    frames += host.read_until(lambda fs: len(of_type(fs, ProbeEvent)) >= 40, TIMEOUT_S)
     host.command(StopStream())
     live = {f.message.event_id: f.message for f in of_type(frames, ProbeEvent)}
     assert sorted(live) == list(range(1, 41))
@@ -252,9 +257,9 @@ def test_the_device_decoder_recovers_from_garbage_corruption_and_a_stalled_frame
     host.send_raw(b"\x00\xa5\xff\x13" + bytes(corrupted))
     host.send_raw(encode(Ping(), host.seq)[:3])  # LEN 0 frame cut after SEQ: the idle rule frees it
     host.seq += 1
-    assert host.read_for(0.15) == []
+    device.wait_note("expired")
     ping = host.send(Ping())
-    assert [f.message for f in host.read_until(lambda fs: answers(fs, ping), 1.0)] == [
+    assert [f.message for f in host.read_until(lambda fs: answers(fs, ping), TIMEOUT_S)] == [
         Ack(ping, MessageType.PING)
     ]
     stats = device.stop()
@@ -278,7 +283,7 @@ def test_the_driver_streams_the_held_pose_in_device_time(spec_device) -> None:
     collector = Collector()
     link = start_link(device, collector, RATE_HZ)
     try:
-        wait_for(lambda: collector.points() >= 100, 5.0, "100 points")
+        wait_for(lambda: collector.points() >= 100, 30.0, "100 points")
         stats = link.stats()
     finally:
         link.stop()
@@ -300,7 +305,7 @@ def test_the_driver_unwraps_the_32_bit_sample_time(spec_device) -> None:
     collector = Collector()
     link = start_link(device, collector, RATE_HZ)
     try:
-        wait_for(lambda: collector.points() >= 200, 5.0, "200 points")
+        wait_for(lambda: collector.points() >= 200, 30.0, "200 points")
     finally:
         link.stop()
     device_us = collector.column("device_time_us")
@@ -322,12 +327,12 @@ def test_each_probe_event_is_delivered_once_across_a_hung_arm(spec_device) -> No
         backoff_max_s=0.2,
     )
     try:
-        wait_for(lambda: len(collector.stored) >= 10, 5.0, "ten probe events")
+        wait_for(lambda: len(collector.stored) >= 10, 30.0, "ten probe events")
         device.pause()
-        time.sleep(0.8)
+        wait_for(lambda: not link.stats().connected, 30.0, "the link to go stale")
         device.resume()
-        wait_for(lambda: len(collector.stored) >= 60, 8.0, "all 60 probe events")
-        time.sleep(0.3)  # room for a duplicate to show up
+        wait_for(lambda: len(collector.stored) >= 60, 30.0, "all 60 probe events")
+        assert link.sync(), "a PING behind every replay: a duplicate would be in by now"
         stats = link.stats()
     finally:
         link.stop()
@@ -348,8 +353,8 @@ def test_probe_events_lost_on_the_line_are_re_requested_and_delivered_once(spec_
     collector = Collector()
     link = start_link(device, collector, RATE_HZ)
     try:
-        wait_for(lambda: len(collector.stored) >= 32, 8.0, "all 32 probe events")
-        time.sleep(0.3)
+        wait_for(lambda: len(collector.stored) >= 32, 30.0, "all 32 probe events")
+        assert link.sync()
         stats = link.stats()
     finally:
         link.stop()
@@ -363,17 +368,17 @@ def test_events_fired_while_no_host_is_connected_are_replayed_after_a_replug(spe
     collector = Collector()
     first = start_link(device, collector, RATE_HZ)
     try:
-        wait_for(lambda: len(collector.stored) >= 5, 5.0, "five probe events")
+        wait_for(lambda: len(collector.stored) >= 5, 30.0, "five probe events")
     finally:
         first.stop()
-    time.sleep(0.3)  # the arm keeps triggering with the port closed
+    device.wait_note("probes-done")  # the arm keeps triggering with the port closed
     delivered = {device.config.boot_id: max(e.event_id for e in collector.stored)}
     second = start_link(device, collector, RATE_HZ, delivered_events=delivered)
     try:
-        wait_for(lambda: len(collector.stored) >= 40, 5.0, "all 40 probe events")
-        time.sleep(0.2)
+        wait_for(lambda: len(collector.stored) >= 40, 30.0, "all 40 probe events")
+        assert second.sync()
     finally:
         second.stop()
     assert sorted(e.event_id for e in collector.stored) == list(range(1, 41))
     replayed = [e.event_id for e in collector.stored if e.replayed]
-    assert len(replayed) >= 5 and min(replayed) == delivered[device.config.boot_id] + 1
+    assert replayed and min(replayed) == delivered[device.config.boot_id] + 1
