@@ -18,8 +18,13 @@ from aacmm_daemon.emulator import DeviceEngine, EmulatedArm, Faults, PtyEmulator
 from aacmm_daemon.kinematics import paper_truth
 from firmware_protocol import StreamDecoder
 
+MIN_WAIT_S = 30.0
+"""No wait for something that must happen gives up sooner: a loaded machine is only slower."""
+
 
 def wait_for(condition: Callable[[], bool], timeout: float, what: str) -> None:
+    """Poll ``condition`` until it holds; ``timeout`` (at least `MIN_WAIT_S`) is a failure."""
+    timeout = max(timeout, MIN_WAIT_S)
     deadline = time.monotonic() + timeout
     while not condition():
         if time.monotonic() > deadline:
@@ -64,7 +69,9 @@ class Rig:
         self._drainer.start()
         self.link.start()
         if wait:
-            assert self.link.wait_connected(5.0), f"link never streamed: {self.link.last_error}"
+            assert self.link.wait_connected(MIN_WAIT_S), (
+                f"link never streamed: {self.link.last_error}"
+            )
         return self
 
     def _drain(self) -> None:

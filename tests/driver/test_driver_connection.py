@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import socket
-import time
 
 import numpy as np
 import pytest
@@ -28,7 +27,6 @@ def test_a_new_host_stops_the_previous_hosts_stream_first_and_takes_its_frames_c
             previous.sendall(encode(Identify(), 0) + encode(StartStream(250), 1))
             wait_for(lambda: server.engine.rate_hz == 250, 2.0, "the previous host's stream")
         arm.trigger()  # nobody listens: it predates the new host's first contact
-        time.sleep(0.05)
         link = ArmLink(server.url, pipeline, on_error=errors.append)
         link.start()
         try:
@@ -54,10 +52,12 @@ def test_a_fault_keeps_the_link_alive_with_pings_and_the_stream_resumes_when_it_
     arm.set_error_code(0x42)
     wait_for(lambda: r.link.state is LinkState.IDLE, 2.0, "the link to see the arm idle")
     before = r.port.stats().commands
-    time.sleep(1.0)  # more than three stale timeouts with no SAMPLE
+    # PING at stale_timeout / 2 of silence: five answered ones span more than two stale
+    # timeouts without a SAMPLE, and the link must not have reconnected meanwhile.
+    wait_for(lambda: r.port.stats().commands - before >= 5, 30.0, "PINGs while idle")
+    assert r.link.sync()
     stats = r.link.stats()
     assert stats.reconnects == 0 and not stats.connected and stats.device_error_code == 0x42
-    assert r.port.stats().commands - before >= 5, "PING at stale_timeout / 2 of silence"
     assert "fault code 66" in stats.last_error and r.link.errors[-1].kind == "ArmFaultError"
     arm.set_error_code(0)
     assert r.link.wait_connected(3.0), "START_STREAM again once the fault has cleared"
@@ -75,7 +75,8 @@ def test_an_arm_at_fault_at_connection_is_idle_not_a_reconnect_loop(rig) -> None
     r = rig(arm, start=False)
     r.start(wait=False)
     wait_for(lambda: r.link.state is LinkState.IDLE, 5.0, "the handshake to end idle")
-    time.sleep(0.8)
+    before = r.port.stats().commands
+    wait_for(lambda: r.port.stats().commands - before >= 5, 30.0, "PINGs while idle")
     stats = r.link.stats()
     assert stats.reconnects == 0 and stats.device_error_code == 7
     assert stats.state_transitions["handshake->idle"] == 1
@@ -92,7 +93,9 @@ def test_a_stale_timeout_below_the_protocols_limit_is_raised_and_said_once(
     arm = EmulatedArm(seed=33)
     with caplog.at_level(logging.WARNING, logger="aacmm_daemon.driver"):
         r = rig(arm, link_path=tmp_path / "arm", rate_hz=5, stale_timeout_s=0.1)
-        time.sleep(1.2)  # SAMPLEs 0.2 s apart: a 0.1 s timeout would call the link stale
+        # SAMPLEs 0.2 s apart: a 0.1 s timeout would call the link stale between any two
+        wait_for(lambda: r.points_since(0) >= 6, 30.0, "six points at 5 Hz")
+        assert r.link.sync()
         assert r.link.stats().reconnects == 0 and r.link.stats().stale_timeout_s == 2.0
         r.port.replug()
         wait_for(lambda: r.link.stats().reconnects == 1, 5.0, "the reconnect")
@@ -129,7 +132,7 @@ def test_triggers_from_before_the_first_contact_are_neither_delivered_nor_lost(r
     wait_for(lambda: r.points_since(0) >= 20, 5.0, "first points")
     new = [arm.trigger(), arm.trigger()]
     wait_for(lambda: len(r.stored) == 2, 5.0, "the two new triggers")
-    time.sleep(0.2)
+    assert r.link.sync()  # anything replayed would have come before this PING's answer
     assert old == [1, 2, 3, 4, 5] and [e.event_id for e in r.stored] == new == [6, 7]
     stats = r.link.stats()
     assert stats.triggers_lost == 0 and stats.triggers_delivered == 2
@@ -149,9 +152,9 @@ def test_a_seq_gap_on_a_first_met_boot_does_not_replay_the_events_before_t0(rig)
     wait_for(lambda: r.link.stats().sequence_gaps > 2, 10.0, "SEQ gaps after first contact")
     assert r.port.engine.stats.replays == 0, "nothing known of the ids: nothing to ask"
     fired = []
-    for _ in range(3):
+    for i in range(3):
         fired.append(arm.trigger())
-        time.sleep(0.1)
+        wait_for(lambda i=i: len(r.stored) > i, 30.0, f"trigger {fired[-1]}")
     wait_for(lambda: sorted(e.event_id for e in r.stored) == fired, 5.0, "the new triggers")
     assert fired == [101, 102, 103] and r.link.stats().triggers_lost == 0
     assert r.port.engine.stats.replays < 60, "the ids below the first owned one, in one chunk"

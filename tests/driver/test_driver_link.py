@@ -59,7 +59,8 @@ def test_parameter_swap_mid_stream_is_atomic_and_labelled(rig) -> None:
     wait_for(lambda: r.points_since(0) >= 50, 5.0, "first points")
     for k in range(60):
         r.pipeline.set_parameters(2 - k % 2, sets[2 - k % 2])
-        time.sleep(0.005)
+        seen = r.points_since(0)
+        wait_for(lambda seen=seen: r.points_since(seen) > 0, 30.0, "a batch between swaps")
     r.pipeline.set_parameters(2, sets[2])
     seen = r.points_since(0)
     wait_for(lambda: r.points_since(seen) >= 50, 5.0, "points after the swaps")
@@ -79,7 +80,8 @@ def test_a_trigger_uses_the_latched_counts_not_the_next_sample(rig) -> None:
     wall = time.time() - time.monotonic()
     fired = []
     for _ in range(6):
-        time.sleep(0.08)
+        seen = r.points_since(0)  # the arm moves on between triggers: 40 samples, 40 ms
+        wait_for(lambda seen=seen: r.points_since(seen) >= 40, 30.0, "the arm to move on")
         instant = arm.now()
         fired.append((arm.trigger(at=instant), instant))
     wait_for(lambda: len(r.stored) == 6, 5.0, "six triggers stored")
@@ -128,13 +130,15 @@ def test_protocol_major_mismatch_is_refused(
 def test_clock_sync_follows_the_emulators_clock_across_the_32_bit_wrap(rig) -> None:
     arm = EmulatedArm(seed=7, clock_drift_ppm=60.0, clock_offset_ticks=2**32 - 1_500_000)
     r = rig(arm)
-    time.sleep(2.5)
     sync = r.link.session.clock_sync
-    errors = []
-    for _ in range(20):
-        t = time.monotonic()
-        errors.append(sync.host_time_one(arm.device_ticks(t)) - t)
-        time.sleep(0.01)
+
+    def spanned() -> bool:  # the round trips the fit keeps span 2.5 s, across the wrap
+        pairs = list(sync._pairs)
+        return len(pairs) > 2 and pairs[-1][0] - pairs[0][0] >= 2.5 and sync.last_clock > 2**32
+
+    wait_for(spanned, 30.0, "round trips over 2.5 s")
+    now = time.monotonic()
+    errors = [sync.host_time_one(arm.device_ticks(t)) - t for t in now - 0.01 * np.arange(20)]
     # The device read its clock somewhere within each round trip, and how the delay splits
     # between the two ways cannot be seen from the host: on a loaded machine the typical
     # round trip, not a fixed figure, bounds what can be asked.
@@ -218,7 +222,7 @@ def test_stop_sends_stop_stream_and_a_stopped_pipeline_sees_nothing_more(rig) ->
     assert r.link.state is LinkState.DISCONNECTED
     wait_for(lambda: not r.port.engine.streaming, 2.0, "the arm to stop streaming")
     count = r.link.stats().points_computed
-    time.sleep(0.1)
+    assert r.link.reader_thread is not None and not r.link.reader_thread.is_alive()
     assert r.link.stats().points_computed == count
 
 
