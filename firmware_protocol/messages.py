@@ -7,7 +7,7 @@ from enum import IntEnum, IntFlag
 from typing import ClassVar
 
 PROTOCOL_MAJOR = 1
-PROTOCOL_MINOR = 0
+PROTOCOL_MINOR = 1
 SYNC = 0xA5
 MAX_PAYLOAD = 64
 FRAME_OVERHEAD = 6

@@ -43,7 +43,7 @@ class AppContext:
     def __post_init__(self) -> None:
         """The services that need nothing but the store and the parameter service are made
         here, so the composition root does not change when one is added."""
-        self.streams = StreamHub(self.pipeline, self.capture)
+        self.streams = StreamHub(self.pipeline)
         self.probes = ProbeService(self.store, self.parameters)
         self.verifications = VerificationService(self.store, self.parameters)
 

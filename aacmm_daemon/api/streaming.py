@@ -18,7 +18,6 @@ from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
 from aacmm_daemon.driver import ButtonChange, PointBatch, TriggerEvent
-from aacmm_daemon.services import CaptureService
 
 if TYPE_CHECKING:
     from aacmm_daemon.driver import PointPipeline
@@ -153,11 +152,8 @@ class ClientStream:
 class StreamHub:
     """All live client streams, so that metrics can count them and shutdown can end them."""
 
-    def __init__(
-        self, pipeline: PointPipeline, capture: CaptureService, max_points: int = CLIENT_MAX_POINTS
-    ) -> None:
+    def __init__(self, pipeline: PointPipeline, max_points: int = CLIENT_MAX_POINTS) -> None:
         self.pipeline = pipeline
-        self.capture = capture
         self.max_points = max_points
         self._lock = threading.Lock()
         self._clients: set[ClientStream] = set()
@@ -169,13 +165,15 @@ class StreamHub:
         """A new client stream (call on the event loop)."""
         return ClientStream(self, rate_hz)
 
-    def trigger_payload(self, event: TriggerEvent) -> dict[str, Any]:
-        stored = self.capture.stored_trigger(event.boot_id, event.event_id)
+    @staticmethod
+    def trigger_payload(event: TriggerEvent) -> dict[str, Any]:
+        stored = event.stored
         return {
             "type": "trigger",
             **event.point.to_dict(),
             "event_id": event.event_id,
             "boot_id": event.boot_id,
+            "serial": event.serial,
             "replayed": event.replayed,
             "session_id": None if stored is None else stored.session_id,
             "point_id": None if stored is None else stored.point_id,

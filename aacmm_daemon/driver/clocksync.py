@@ -12,6 +12,16 @@ by slow exchanges, which bound nothing tightly, and it follows the drift as soon
 some time apart are tight, even when the only fast ones came in the connection's first burst
 (an idle device answers faster than a streaming one). Pairs beyond ``WINDOW`` are dropped,
 so crystal wander is followed.
+
+Where in the band the line lies depends on the device. A 1.0 device may read its clock at any
+instant of the round trip, so the line runs through the middle of the band. A 1.1 device
+reads it less than 100 µs before the CLOCK frame goes on the wire (SPEC section 13), so all
+of its answer latency (up to 20 ms) lies before the read: the line runs ``upstream_s`` below
+the band's upper edge, the time the CLOCK frame takes to reach the host.
+
+A 32-bit ``time`` is unwrapped against the line's estimate of the device clock when the frame
+arrived (it was latched before that), not against the last CLOCK reply: correct at any legal
+``clock_hz`` however slow the stream (SPEC section 13, protocol 1.1).
 """
 
 from __future__ import annotations
@@ -47,10 +57,19 @@ _QUARTER = 1 << 30
 class ClockSync:
     """The tick-to-host line of one connection, fitted to its recent round trips."""
 
-    def __init__(self, clock_hz: int, window: int = WINDOW) -> None:
+    def __init__(
+        self, clock_hz: int, window: int = WINDOW, *, upstream_s: float | None = None
+    ) -> None:
+        """``upstream_s``: for a device that reads its clock just before sending CLOCK
+        (protocol 1.1), how long the frame takes to reach the host; None for a 1.0 device."""
         if clock_hz <= 0:
             raise ValueError(f"device clock frequency must be positive, got {clock_hz}")
+        if upstream_s is not None and upstream_s < 0:
+            raise ValueError(f"the upstream delay cannot be negative, got {upstream_s}")
         self.clock_hz = clock_hz
+        self.upstream_s = upstream_s
+        self.margin_ticks = min(clock_hz // 4, _QUARTER)
+        """How far past the estimated device clock a received frame's time may lie."""
         self._pairs: deque[tuple[float, int, float]] = deque(maxlen=window)
         self._last_clock: int | None = None
         self._x0 = 0.0
@@ -113,33 +132,33 @@ class ClockSync:
         u = 0.5 * (_edge(bands, level, best, low) + _edge(bands, level, best, high))
         drop = u * ticks
         self._seconds_per_tick = u
-        self._offset = 0.5 * float((received - drop).min() + (sent - drop).max())
+        upper, lower = float((received - drop).min()), float((sent - drop).max())
+        if self.upstream_s is None:
+            self._offset = 0.5 * (upper + lower)
+        else:
+            self._offset = max(lower, upper - self.upstream_s)
 
-    def widen(self, time32: np.ndarray) -> np.ndarray:
-        """32-bit SAMPLE times to full ticks around the last known clock (which moves along)."""
-        if self._last_clock is None:
-            raise RuntimeError("no CLOCK reply yet: the 32-bit times cannot be widened")
-        reference = self._last_clock
-        # u32 subtraction wraps; read as i32 it is the signed distance from the reference.
-        step = (time32 - np.uint32(reference & (_U32 - 1))).view(np.int32)
-        ticks = step.astype(np.int64)
-        ticks += reference
-        if ticks.shape[0]:
-            self._last_clock = max(reference, int(ticks[-1]))
-        return ticks
+    def widen(self, time32: np.ndarray, host_now: float) -> np.ndarray:
+        """32-bit times of frames received at host monotonic ``host_now`` to full ticks.
+
+        Each is the latest tick with those low bits that is not after the estimated device
+        clock at ``host_now`` plus `margin_ticks` (the frame was latched before it arrived).
+        Right for any frame latched less than 2^32 − `margin_ticks` ticks before it arrived.
+        """
+        upper = self._upper(host_now)
+        ticks = np.uint32(upper & (_U32 - 1)) - np.asarray(time32, dtype=np.uint32)
+        return upper - ticks.astype(np.int64)
 
     def widen_event(self, time32: int, host_now: float) -> int:
-        """A 32-bit time of something already latched (an event, perhaps replayed from long
-        ago): the latest tick with these low bits that is not after now.
-
-        Unlike a SAMPLE, a replayed event can be older than half the wrap period; it cannot
-        lie in the future. "Now" is the fit at ``host_now`` plus a quarter second of slack.
-        """
-        if self._last_clock is None:
-            raise RuntimeError("no CLOCK reply yet: the 32-bit time cannot be widened")
-        now = max(self._last_clock, math.ceil(self.device_ticks(host_now)))
-        upper = now + min(self.clock_hz // 4, _QUARTER)
+        """`widen` for one time (an event, perhaps replayed from long ago)."""
+        upper = self._upper(host_now)
         return upper - ((upper - time32) & (_U32 - 1))
+
+    def _upper(self, host_now: float) -> int:
+        if self._last_clock is None:
+            raise RuntimeError("no CLOCK reply yet: the 32-bit times cannot be widened")
+        now = max(self._last_clock, math.ceil(self.device_ticks(host_now)))
+        return now + self.margin_ticks
 
     def host_time(self, ticks: np.ndarray, offset_s: float = 0.0) -> np.ndarray:
         """Host seconds (monotonic + ``offset_s``) at which the device clock read ``ticks``."""

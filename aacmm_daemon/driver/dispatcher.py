@@ -17,7 +17,7 @@ import numpy as np
 from aacmm_daemon.driver.clocksync import ClockSync
 from aacmm_daemon.driver.commands import CommandChannel, PendingCommand
 from aacmm_daemon.driver.compensation import Compensator, encoder_error_joints
-from aacmm_daemon.driver.events import EventLedger
+from aacmm_daemon.driver.events import BootKey, EventLedger
 from aacmm_daemon.driver.pipeline import PointPipeline
 from aacmm_daemon.driver.points import ButtonChange, TriggerEvent
 from aacmm_daemon.driver.recovery import EventRecovery
@@ -70,6 +70,8 @@ class FrameDispatcher:
         self.counters = counters
         self.decoder = StreamDecoder()
         self.identity: IdentifyReply | None = None
+        self.boot: BootKey = ("", 0)
+        """(serial, boot_id) of the connected device, once identified."""
         self.clock_sync: ClockSync | None = None
         self.compensator: Compensator | None = None
         self.device_streaming = False
@@ -136,10 +138,11 @@ class FrameDispatcher:
 
     def _samples(self, records: np.ndarray) -> None:
         sync, compensator, counters = self.clock_sync, self.compensator, self.counters
+        counters.samples_received += records.shape[0]
         if sync is None or compensator is None or not sync.ready:
             counters.samples_ignored += records.shape[0]
             return
-        ticks = sync.widen(records["time"])
+        ticks = sync.widen(records["time"], self._now)
         host = sync.host_time(ticks, self._wall() - self._clock())
         if self._us_per_tick == 1.0:
             device_us = ticks
@@ -169,16 +172,16 @@ class FrameDispatcher:
         if self.compensator is None or self.clock_sync is None or not self.clock_sync.ready:
             self._early.append(frame)  # placed in time, hence owned or not, after the CLOCK
             return
-        boot_id = self.identity.boot_id
+        serial, boot_id = boot = self.boot
         replayed = bool(event.flags & Flag.REPLAY)
         recovery = self.recovery
         if replayed and recovery.outstanding is not None:
             self.commands.touch(received_at)  # SPEC section 9 rule 7
             recovery.replayed(event.event_id, received_at)
         device_us, ticks, host = self._times(event.time, received_at)
-        deliver, wanted = self.ledger.accept(boot_id, event.event_id, ticks)
+        deliver, wanted = self.ledger.accept(boot, event.event_id, ticks)
         # While a RESEND_EVENTS is out, its answer asks for whatever is still wanted.
-        if wanted and recovery.outstanding is None and (request := self.ledger.wanted(boot_id)):
+        if wanted and recovery.outstanding is None and (request := self.ledger.wanted(boot)):
             log.warning(
                 "probe trigger %d: re-requesting the ids from %d", event.event_id, request[0]
             )
@@ -197,7 +200,9 @@ class FrameDispatcher:
                 encoder_error_joints(event.flags),
             )
             return
-        self.pipeline.publish_trigger(TriggerEvent(event.event_id, boot_id, point, replayed))
+        self.pipeline.publish_trigger(
+            TriggerEvent(event.event_id, boot_id, point, replayed, serial=serial)
+        )
 
     def _button(self, frame: Frame, received_at: float) -> None:
         event: ButtonEvent = frame.message

@@ -55,7 +55,9 @@ class Handshake:
         """Connect; the rate asked of the arm, or None if stop() came first.
 
         ``stop_first`` is False for a device that last spoke another major version: to it
-        this daemon sends nothing but IDENTIFY (section 15).
+        this daemon sends nothing but IDENTIFY (section 15) until a reply shows a device of
+        this major version (another arm plugged in, or the firmware updated); STOP_STREAM
+        then follows, and the connection goes on as usual.
         """
         session = self.session
         if stop_first and self._stopped(self._answered(self._command(StopStream()))):
@@ -64,7 +66,12 @@ class Handshake:
         if identity is None:
             return None
         self.identity = identity
-        if identity.protocol_major != PROTOCOL_MAJOR:
+        compatible = identity.protocol_major == PROTOCOL_MAJOR
+        if compatible and not stop_first:
+            log.info("the arm on %s speaks protocol %d.x again", self.url, PROTOCOL_MAJOR)
+            if self._stopped(self._answered(self._command(StopStream()))):
+                return None
+        if not compatible:
             raise IncompatibleDeviceError(
                 f"the arm on {self.url} (serial {identity.serial}, firmware "
                 f"{'.'.join(map(str, identity.firmware))}) speaks protocol "

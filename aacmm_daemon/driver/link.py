@@ -3,9 +3,11 @@
 DISCONNECTED -> CONNECTING (open the port) -> HANDSHAKE (STOP_STREAM, IDENTIFY, clock burst,
 START_STREAM: SPEC section 16) -> STREAMING, or IDLE while a fault keeps the arm from
 streaming (until an I/O error, a stale line or stop()) -> BACKOFF -> CONNECTING ...
-A device with another protocol major version is refused: INCOMPATIBLE, retried slowly, never
-streamed from. Every error is logged, counted, kept as ``last_error`` and passed to
-``on_error``; nothing raised on the reader thread ends the thread.
+A device with another protocol major version is refused: INCOMPATIBLE, never streamed from,
+and identified again (IDENTIFY only, SPEC section 15) every ``incompatible_backoff_s``, so a
+compatible arm plugged in in its place is taken within about a second. Every error is logged,
+counted, kept as ``last_error`` and passed to ``on_error``; nothing raised on the reader thread
+ends the thread.
 """
 
 from __future__ import annotations
@@ -40,6 +42,8 @@ from firmware_protocol import PROTOCOL_MAJOR, IdentifyReply, StopStream
 
 log = logging.getLogger(__name__)
 
+CLOCK_FRAME_BYTES = 15
+
 DEFAULT_STALE_TIMEOUT_S = 0.5
 """The daemon's default (SPEC section 14); raised to the spec's lower limit at slow rates."""
 
@@ -64,7 +68,7 @@ class ArmLink:
         command_attempts: int = COMMAND_ATTEMPTS,
         backoff_initial_s: float = 0.1,
         backoff_max_s: float = 2.0,
-        incompatible_backoff_s: float = 30.0,
+        incompatible_backoff_s: float = 1.0,
         read_timeout_s: float = 0.02,
         read_interval_s: float = 0.002,
         delivered_events: Mapping[int, KnownBoot] | None = None,
@@ -297,6 +301,7 @@ class ArmLink:
             self._counters,
             self.command_timeout_s,
             command_attempts=self.command_attempts,
+            upstream_s=self.transport.transfer_s(CLOCK_FRAME_BYTES),
             on_contact=self._contact,
         )
         self._session = session
@@ -366,7 +371,7 @@ class ArmLink:
         so that the answer is timestamped the moment it arrives.
         """
         pipeline, meter, stale = self.pipeline, self._meter, self._stale_s
-        decoded, interval = self._decoded, self.read_interval_s
+        interval = self.read_interval_s
         next_read = 0.0
         while not self._stop.is_set():
             self._follow_device(session)
@@ -380,7 +385,7 @@ class ArmLink:
             session.service(now)
             pipeline.service()
             if meter.due(now):
-                meter.update(now, decoded.frames + session.decoder.stats.frames)
+                meter.update(now, self._counters.samples_received)
             if session.failure is not None:
                 raise StaleLinkError(
                     f"{session.failure} on {self.url}: treating the link as disconnected"

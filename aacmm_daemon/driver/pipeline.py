@@ -2,12 +2,14 @@
 
 The reader thread publishes; the API's event loop drains. Publishing never blocks on a
 subscriber: a subscriber that falls behind loses its oldest live points (counted), never an
-event. A probe trigger reaches persistence before anyone is told about it; if persistence
-fails the trigger waits, in order, and is offered again later.
+event. A probe trigger reaches persistence before anyone is told about it, and where it was
+stored (what the sink returns) travels with it; if persistence fails the trigger waits, in
+order, and is offered again later.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -15,13 +17,13 @@ from collections import deque
 from collections.abc import Callable
 
 from aacmm_daemon.driver.compensation import ActiveModel
-from aacmm_daemon.driver.points import ButtonChange, Point, PointBatch, TriggerEvent
+from aacmm_daemon.driver.points import ButtonChange, Point, PointBatch, StoredAt, TriggerEvent
 from aacmm_daemon.kinematics import ParameterSet
 
 log = logging.getLogger(__name__)
 
 Item = PointBatch | TriggerEvent | ButtonChange
-TriggerSink = Callable[[TriggerEvent], object]
+TriggerSink = Callable[[TriggerEvent], StoredAt | None]
 
 SINK_RETRY_S = 0.1
 SINK_RETRY_MAX_S = 5.0
@@ -199,7 +201,7 @@ class PointPipeline:
             event = self._pending[0]
             if self._sink is not None:
                 try:
-                    self._sink(event)
+                    stored = self._sink(event)
                 except Exception:
                     self.sink_failures += 1
                     self._retry_at = self._clock() + self._retry_s
@@ -211,6 +213,8 @@ class PointPipeline:
                     )
                     self._retry_s = min(2 * self._retry_s, SINK_RETRY_MAX_S)
                     return
+                if isinstance(stored, StoredAt):
+                    event = dataclasses.replace(event, stored=stored)
             self._pending.popleft()
             self._retry_s = SINK_RETRY_S
             self.triggers_delivered += 1

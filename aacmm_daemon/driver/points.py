@@ -131,18 +131,32 @@ class PointBatch:
 
 
 @dataclass(frozen=True, slots=True)
+class StoredAt:
+    """Where the trigger sink put a trigger: its session and point (None: no session open)."""
+
+    session_id: int | None
+    point_id: int | None
+
+
+@dataclass(frozen=True, slots=True)
 class TriggerEvent:
-    """A probe trigger: the point from the counts latched at the trigger instant."""
+    """A probe trigger: the point from the counts latched at the trigger instant.
+
+    The boot is (``serial``, ``boot_id``). ``stored`` is what the trigger sink returned, set
+    by the pipeline before anyone is told of the event (None without a sink)."""
 
     event_id: int
     boot_id: int
     point: Point
     replayed: bool
+    serial: str = ""
+    stored: StoredAt | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "event_id": self.event_id,
             "boot_id": self.boot_id,
+            "serial": self.serial,
             "replayed": self.replayed,
             "point": self.point.to_dict(),
         }

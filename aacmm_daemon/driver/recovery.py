@@ -12,7 +12,7 @@ import logging
 import math
 
 from aacmm_daemon.driver.commands import PendingCommand
-from aacmm_daemon.driver.events import LAST_EVENT_ID, RESEND_COUNT, EventLedger
+from aacmm_daemon.driver.events import LAST_EVENT_ID, RESEND_COUNT, BootKey, EventLedger
 from firmware_protocol import NakError, ResendEvents
 
 log = logging.getLogger(__name__)
@@ -24,9 +24,9 @@ RETRY_MAX_S = 4.0
 class EventRecovery:
     """Re-requests of one connection to one boot; the ledger judges what arrives."""
 
-    def __init__(self, ledger: EventLedger, boot_id: int) -> None:
+    def __init__(self, ledger: EventLedger, boot: BootKey) -> None:
         self.ledger = ledger
-        self.boot_id = boot_id
+        self.boot = boot
         self.outstanding: PendingCommand | None = None
         self._first: int | None = None
         self._end = 0
@@ -71,12 +71,10 @@ class EventRecovery:
         self.outstanding = None
         request: ResendEvents = pending.message
         if pending.nak_error == NakError.EVENT_GONE:
-            self.ledger.gone(
-                self.boot_id, request.first_event_id, request.count, self._oldest_replay
-            )
+            self.ledger.gone(self.boot, request.first_event_id, request.count, self._oldest_replay)
         elif not pending.acked:
             log.warning("%s; asking again", pending.describe())
-        wanted = self.ledger.wanted(self.boot_id)
+        wanted = self.ledger.wanted(self.boot)
         if wanted is None:
             self._retry_s = RETRY_S
             return

@@ -66,12 +66,15 @@ class Session(FrameDispatcher):
         *,
         command_attempts: int = COMMAND_ATTEMPTS,
         quiet_s: float = 0.25,
+        upstream_s: float = 0.0,
         on_contact: Callable[[int, int, str], object] | None = None,
     ) -> None:
         super().__init__(
             CommandChannel(write, clock, command_attempts), pipeline, ledger, counters, clock, wall
         )
         self.on_contact = on_contact
+        self.upstream_s = upstream_s
+        """How long a CLOCK frame takes to reach the host (its bytes at the line rate)."""
         self.command_timeout_s = command_timeout_s
         self.quiet_s = quiet_s
         self.failure: str | None = None
@@ -86,10 +89,13 @@ class Session(FrameDispatcher):
         """Take the device's identity; returns the first event id to re-request, if any."""
         self.identity = identity
         self.compensator = Compensator(identity.counts_per_rev)
-        self.clock_sync = ClockSync(identity.clock_hz)
+        # A 1.1 device reads its clock just before the CLOCK frame (SPEC section 13).
+        upstream = self.upstream_s if identity.protocol_minor >= 1 else None
+        self.clock_sync = ClockSync(identity.clock_hz, upstream_s=upstream)
         self._us_per_tick = 1e6 / identity.clock_hz
-        self.recovery = EventRecovery(self.ledger, identity.boot_id)
-        return self.ledger.connected(identity.boot_id)
+        self.boot = (identity.serial, identity.boot_id)
+        self.recovery = EventRecovery(self.ledger, self.boot)
+        return self.ledger.connected(self.boot)
 
     def request_clock(self) -> PendingCommand:
         self._clock_query = self._send(GetClock(), self._clock_done)
@@ -131,7 +137,7 @@ class Session(FrameDispatcher):
         if gaps != self._gaps_seen:
             # A lost frame may have been a probe event: ask for any the device holds past ours.
             self._gaps_seen = gaps
-            first = self.ledger.frames_lost(self.identity.boot_id)
+            first = self.ledger.frames_lost(self.boot)
             if first is not None:
                 self.recovery.ask(first, RESEND_COUNT, now, GAP_SETTLE_S)
         if self.commands.outstanding:
@@ -197,7 +203,7 @@ class Session(FrameDispatcher):
         self._contact_pending = False
         self._gaps_seen = self._gaps_before_read  # a gap before T0 hid nothing of ours
         identity = self.identity
-        if self.ledger.contact(identity.boot_id, ticks) and self.on_contact is not None:
+        if self.ledger.contact(self.boot, ticks) and self.on_contact is not None:
             # Durable before any event is judged owned: a restart must find this same T0.
             self.on_contact(identity.boot_id, ticks, identity.serial)
         early, self._early = self._early, []

@@ -26,6 +26,8 @@ class Counters:
     """Counts that outlive a connection (the link keeps one set for its lifetime)."""
 
     points_computed: int = 0
+    samples_received: int = 0
+    """SAMPLE frames decoded, placed in time or not: what ``frame_rate_hz`` counts."""
     encoder_error_frames: int = 0
     triggers_rejected: int = 0
     samples_ignored: int = 0
@@ -107,7 +109,8 @@ class DecoderTotals:
 
 
 class FrameRateMeter:
-    """Frames per second, exponentially smoothed with a one-second time constant."""
+    """SAMPLE frames per second (not STATUS, answers or events: the stream's own rate),
+    exponentially smoothed with a one-second time constant."""
 
     def __init__(self, tau_s: float = 1.0, period_s: float = 0.25) -> None:
         self.tau_s = tau_s

@@ -114,6 +114,13 @@ class Transport:
         real_device = not is_url(self.target) and not is_pty(resolved)
         self.low_latency = request_low_latency(port, self.name) if real_device else None
 
+    def transfer_s(self, nbytes: int) -> float:
+        """How long ``nbytes`` take on the line: 10 bits a byte (8N1) on a real UART, none on
+        a pty or URL (no line rate)."""
+        if self.low_latency is None:
+            return 0.0
+        return nbytes * 10.0 / self.baudrate
+
     def _require(self) -> serial.SerialBase:
         if self._port is None:
             raise TransportError(f"{self.name} is not open")

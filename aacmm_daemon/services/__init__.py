@@ -1,7 +1,7 @@
 """Thin domain services between the HTTP layer and the store, pipeline and kinematics."""
 
 from aacmm_daemon.services.calibration import CalibrationService
-from aacmm_daemon.services.capture import CaptureService, CaptureStats, StoredTrigger
+from aacmm_daemon.services.capture import CaptureService, CaptureStats
 from aacmm_daemon.services.errors import (
     ActivationRefusedError,
     InvalidInputError,
@@ -24,6 +24,5 @@ __all__ = [
     "ParameterService",
     "ProbeService",
     "ServiceError",
-    "StoredTrigger",
     "VerificationService",
 ]

@@ -1,9 +1,8 @@
 """Putting points into sessions: every probe trigger, and on-demand captures of the live pose.
 
-`record_trigger` is the pipeline's trigger sink. It runs on the reader thread and returns only
-after the point is committed to the newest open session, so a trigger a client has seen on the
-stream is already on disk. Which point a trigger became is remembered for a while, so the
-stream can tell clients the stored point's id.
+`record_trigger` is the pipeline's trigger sink. It returns only after the point is committed
+to the newest open session, so a trigger a client has seen on the stream is already on disk,
+and it returns where the point went, which the pipeline hands on with the event.
 """
 
 from __future__ import annotations
@@ -11,11 +10,11 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from aacmm_daemon.driver.points import StoredAt
 from aacmm_daemon.services.errors import NoLivePointError
 from aacmm_daemon.store import ConflictError, PointRecord, Store, StoredPoint, StoreError
 
@@ -23,8 +22,6 @@ if TYPE_CHECKING:
     from aacmm_daemon.driver import Point, TriggerEvent
 
 log = logging.getLogger(__name__)
-
-RECENT_EVENTS = 1024
 
 
 @dataclass(frozen=True)
@@ -35,20 +32,13 @@ class CaptureStats:
     manual_points: int
 
 
-@dataclass(frozen=True)
-class StoredTrigger:
-    """Where a probe trigger went: its session and point id, or None when no session was open."""
-
-    session_id: int | None
-    point_id: int | None
-
-
 def point_record(
     point: Point,
     source: str,
     *,
     event_id: int | None = None,
     boot_id: int | None = None,
+    arm_serial: str | None = None,
     reference_mm: Sequence[float] | None = None,
     note: str | None = None,
 ) -> PointRecord:
@@ -66,6 +56,7 @@ def point_record(
         flags=point.flags,
         event_id=event_id,
         boot_id=boot_id,
+        arm_serial=arm_serial,
         reference_mm=None if reference_mm is None else tuple(reference_mm),
         note=note,
     )
@@ -81,33 +72,36 @@ class CaptureService:
         self._max_age_s = max_age_s
         self._clock = clock
         self._lock = threading.Lock()
-        self._recent: OrderedDict[tuple[int, int], StoredTrigger] = OrderedDict()
         self._trigger_points = 0
         self._without_session = 0
         self._failures = 0
         self._manual_points = 0
 
-    def record_trigger(self, event: TriggerEvent) -> None:
+    def record_trigger(self, event: TriggerEvent) -> StoredAt:
         """Trigger sink: store the event's point in the open session before it is announced.
 
         A store failure propagates: the pipeline then holds the trigger and offers it again,
         so no trigger is lost while the disk is full or busy. A session closed in the same
         instant is not a failure: the trigger simply goes unstored.
         """
-        stored = StoredTrigger(None, None)
+        stored = StoredAt(None, None)
         try:
             session = self._store.open_session()
             if session is not None:
                 record = point_record(
-                    event.point, "trigger", event_id=event.event_id, boot_id=event.boot_id
+                    event.point,
+                    "trigger",
+                    event_id=event.event_id,
+                    boot_id=event.boot_id,
+                    arm_serial=event.serial,
                 )
                 try:
                     point = self._store.add_point(session.id, record)
-                    stored = StoredTrigger(session.id, point.id)
+                    stored = StoredAt(session.id, point.id)
                 except ConflictError as exc:
                     log.warning("probe trigger %d not stored: %s", event.event_id, exc)
             if stored.point_id is None:
-                self._store.record_delivery(event.boot_id, event.event_id)
+                self._store.record_delivery(event.boot_id, event.event_id, event.serial)
         except StoreError:
             with self._lock:
                 self._failures += 1
@@ -117,14 +111,7 @@ class CaptureService:
                 self._without_session += 1
             else:
                 self._trigger_points += 1
-            self._recent[(event.boot_id, event.event_id)] = stored
-            while len(self._recent) > RECENT_EVENTS:
-                self._recent.popitem(last=False)
-
-    def stored_trigger(self, boot_id: int, event_id: int) -> StoredTrigger | None:
-        """Where a recent trigger was stored (None if it is too old to be remembered)."""
-        with self._lock:
-            return self._recent.get((boot_id, event_id))
+        return stored
 
     def capture(
         self,

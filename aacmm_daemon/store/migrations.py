@@ -126,6 +126,31 @@ MIGRATIONS: tuple[Migration, ...] = (
             )""",
         ),
     ),
+    Migration(
+        3,
+        "arm boots named by (serial, boot_id): two arms with the same boot_id are two boots",
+        (
+            "ALTER TABLE points ADD COLUMN arm_serial TEXT",
+            """UPDATE points SET arm_serial =
+                (SELECT serial FROM arm_boots WHERE arm_boots.boot_id = points.boot_id)
+               WHERE boot_id IS NOT NULL""",
+            """CREATE TABLE arm_boot_records (
+                serial TEXT NOT NULL,
+                boot_id INTEGER NOT NULL,
+                t0_ticks INTEGER NOT NULL CHECK (t0_ticks >= 0),
+                first_seen REAL NOT NULL,
+                last_event_id INTEGER CHECK (last_event_id IS NULL OR last_event_id >= 0),
+                PRIMARY KEY (serial, boot_id)
+            )""",
+            """INSERT INTO arm_boot_records (serial, boot_id, t0_ticks, first_seen, last_event_id)
+               SELECT serial, boot_id, t0_ticks, first_seen, last_event_id FROM arm_boots""",
+            "DROP TABLE arm_boots",
+            "DROP INDEX points_by_event",
+            """CREATE UNIQUE INDEX points_by_arm_event
+                ON points (session_id, coalesce(arm_serial, ''), coalesce(boot_id, -1), event_id)
+                WHERE event_id IS NOT NULL""",
+        ),
+    ),
 )
 
 

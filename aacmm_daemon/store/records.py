@@ -68,6 +68,8 @@ class PointRecord(_Record):
     reference_mm: tuple[float, ...] | None = None
     note: str | None = None
     flags: int = 0
+    arm_serial: str | None = None
+    """The serial of the arm whose probe event this is: with boot_id it names the boot."""
 
     def __post_init__(self) -> None:
         if self.source not in POINT_SOURCES:
@@ -91,6 +93,9 @@ class PointRecord(_Record):
             else values.vector("reference_mm", self.reference_mm, 3),
             "note": values.optional_text("note", self.note),
             "flags": values.integer("flags", self.flags),
+            "arm_serial": None
+            if self.arm_serial is None
+            else values.text("arm_serial", self.arm_serial, empty=True),
         }
         for name, value in checked.items():
             object.__setattr__(self, name, value)

@@ -25,7 +25,7 @@ _RECORD_FIELDS = tuple(f.name for f in dataclasses.fields(PointRecord))
 
 _POINT_COLUMNS = """id, session_id, source, event_id, boot_id, seq, counts, q_deg,
     device_time_us, host_time, x_mm, y_mm, z_mm, parameter_set_id, flags, reference_mm,
-    note, created"""
+    note, created, arm_serial"""
 
 
 def _session(row: sqlite3.Row | None) -> Session | None:
@@ -50,6 +50,7 @@ def _point(row: sqlite3.Row) -> StoredPoint:
         source=row["source"],
         event_id=row["event_id"],
         boot_id=row["boot_id"],
+        arm_serial=row["arm_serial"],
         seq=row["seq"],
         counts=tuple(load_json(row["counts"])),
         q_deg=tuple(load_json(row["q_deg"])),
@@ -115,8 +116,9 @@ def _existing(conn: sqlite3.Connection, session_id: int, record: PointRecord) ->
         return None
     row = conn.execute(
         f"""SELECT {_POINT_COLUMNS} FROM points
-            WHERE session_id = ? AND coalesce(boot_id, -1) = coalesce(?, -1) AND event_id = ?""",
-        (session_id, record.boot_id, record.event_id),
+            WHERE session_id = ? AND coalesce(arm_serial, '') = coalesce(?, '')
+              AND coalesce(boot_id, -1) = coalesce(?, -1) AND event_id = ?""",
+        (session_id, record.arm_serial, record.boot_id, record.event_id),
     ).fetchone()
     return None if row is None else _point(row)
 
@@ -130,8 +132,8 @@ def _insert(
     cursor = conn.execute(
         """INSERT INTO points (session_id, source, event_id, boot_id, seq, counts, q_deg,
                device_time_us, host_time, x_mm, y_mm, z_mm, parameter_set_id, flags,
-               reference_mm, note, created)
-           VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)""",
+               reference_mm, note, created, arm_serial)
+           VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)""",
         (
             session_id,
             record.source,
@@ -150,6 +152,7 @@ def _insert(
             reference,
             record.note,
             created,
+            record.arm_serial,
         ),
     )
     fields = {name: getattr(record, name) for name in _RECORD_FIELDS}
@@ -200,12 +203,13 @@ def get_point(conn: sqlite3.Connection, session_id: int, point_id: int) -> Store
 
 def delete_point(conn: sqlite3.Connection, session_id: int, point_id: int) -> bool:
     row = conn.execute(
-        "SELECT boot_id, event_id FROM points WHERE session_id = ? AND id = ?",
+        "SELECT boot_id, event_id, arm_serial FROM points WHERE session_id = ? AND id = ?",
         (session_id, point_id),
     ).fetchone()
     if row is not None and row["boot_id"] is not None and row["event_id"] is not None:
         # A deleted mis-trigger stays delivered: the arm must not replay it after a restart.
-        note_delivered(conn, int(row["boot_id"]), int(row["event_id"]))
+        serial = row["arm_serial"] or ""
+        note_delivered(conn, int(row["boot_id"]), int(row["event_id"]), serial)
     cursor = conn.execute(
         "DELETE FROM points WHERE session_id = ? AND id = ?", (session_id, point_id)
     )

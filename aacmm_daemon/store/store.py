@@ -17,7 +17,7 @@ from types import TracebackType
 from typing import Any
 
 from aacmm_daemon.store import boots, parameter_sets, probes, results, sessions, values
-from aacmm_daemon.store.boots import BootRecord
+from aacmm_daemon.store.boots import BootKey, BootRecord
 from aacmm_daemon.store.database import Database
 from aacmm_daemon.store.errors import InvalidRecordError
 from aacmm_daemon.store.migrations import MIGRATIONS
@@ -162,9 +162,9 @@ class Store:
         """The session's points in capture order, or None if there is no such session."""
         return self._db.read(sessions.list_points, values.integer("session_id", session_id))
 
-    def delivered_events(self) -> dict[int, int]:
-        """The highest stored probe-event id per arm boot, so a restarted daemon can ask the arm
-        for the triggers it fired while the daemon was down, and for none it already has."""
+    def delivered_events(self) -> dict[BootKey, int]:
+        """The highest stored probe-event id per arm boot (serial, boot_id), so a restarted
+        daemon can ask the arm for the triggers it fired while it was down, and for no other."""
         return self._db.read(boots.delivered_events)
 
     def record_boot(self, boot_id: int, t0_ticks: int, serial: str) -> int:
@@ -183,19 +183,20 @@ class Store:
             boots.record_boot, self._clock, boot, t0, values.text("serial", serial, empty=True)
         )
 
-    def record_delivery(self, boot_id: int, event_id: int) -> None:
+    def record_delivery(self, boot_id: int, event_id: int, serial: str) -> None:
         """Durably note a probe trigger delivered without being stored (no session was open),
         so a restarted daemon does not ask the arm for it again."""
         self._db.write(
             boots.note_delivered,
             values.integer("boot_id", boot_id),
             values.integer("event_id", event_id),
+            values.text("serial", serial, empty=True),
         )
 
-    def known_boots(self) -> dict[int, BootRecord]:
-        """{boot_id: (T0 ticks, highest stored trigger id)}, None where unknown: what the link
-        needs at start-up to own every event of a boot from its first contact on, restarts
-        of the daemon included (SPEC section 11.2)."""
+    def known_boots(self) -> dict[BootKey, BootRecord]:
+        """{(serial, boot_id): (T0 ticks, highest stored trigger id)}, None where unknown: what
+        the link needs at start-up to own every event of a boot from its first contact on,
+        restarts of the daemon included (SPEC section 11.2)."""
         return self._db.read(boots.known_boots)
 
     def point(self, session_id: int, point_id: int) -> StoredPoint | None:

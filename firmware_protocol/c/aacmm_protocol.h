@@ -12,7 +12,7 @@
 #include <string.h>
 
 #define AACMM_PROTOCOL_MAJOR 1u
-#define AACMM_PROTOCOL_MINOR 0u
+#define AACMM_PROTOCOL_MINOR 1u
 
 #define AACMM_SYNC 0xA5u
 #define AACMM_MAX_PAYLOAD 64u

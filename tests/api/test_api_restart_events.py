@@ -151,7 +151,7 @@ def test_triggers_fired_while_the_daemon_restarts_are_stored_exactly_once(
     finally:
         first.kill()
     with sqlite3.connect(tmp_path / "data" / "aacmm.sqlite3") as conn:
-        [(t0,)] = conn.execute("SELECT t0_ticks FROM arm_boots").fetchall()
+        [(t0,)] = conn.execute("SELECT t0_ticks FROM arm_boot_records").fetchall()
     assert t0 > 0, "first contact was recorded before the daemon stopped"
     down_from = emulator.fired() + 1
     _until(lambda: emulator.fired() >= down_from + 1, 10.0, "triggers fired with no daemon")

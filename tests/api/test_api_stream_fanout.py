@@ -44,7 +44,7 @@ def test_a_lagging_client_loses_its_oldest_points_never_a_trigger(tmp_path: Path
     with Store(tmp_path / "store.sqlite3") as store:
         capture = CaptureService(store)
         pipeline = PointPipeline(trigger_sink=capture.record_trigger)
-        hub = StreamHub(pipeline, capture, max_points=50)
+        hub = StreamHub(pipeline, max_points=50)
         session = store.create_session("fan-out")
 
         async def scenario() -> tuple[list[dict[str, object]], int, int]:
@@ -91,7 +91,7 @@ def test_a_point_json_cannot_carry_is_counted_and_the_stream_goes_on(tmp_path: P
     with Store(tmp_path / "store.sqlite3") as store:
         capture = CaptureService(store)
         pipeline = PointPipeline(trigger_sink=capture.record_trigger)
-        hub = StreamHub(pipeline, capture)
+        hub = StreamHub(pipeline)
         overflowed = batch(0, 3, xyz_mm=np.array([[0.0, 0, 0], [np.inf, 0, np.nan], [1, 1, 1]]))
 
         async def scenario() -> list[int]:

@@ -372,7 +372,8 @@ def test_events_fired_while_no_host_is_connected_are_replayed_after_a_replug(spe
     finally:
         first.stop()
     device.wait_note("probes-done")  # the arm keeps triggering with the port closed
-    delivered = {device.config.boot_id: max(e.event_id for e in collector.stored)}
+    boot = (device.config.serial, device.config.boot_id)
+    delivered = {boot: max(e.event_id for e in collector.stored)}
     second = start_link(device, collector, RATE_HZ, delivered_events=delivered)
     try:
         wait_for(lambda: len(collector.stored) >= 40, 30.0, "all 40 probe events")
@@ -381,4 +382,4 @@ def test_events_fired_while_no_host_is_connected_are_replayed_after_a_replug(spe
         second.stop()
     assert sorted(e.event_id for e in collector.stored) == list(range(1, 41))
     replayed = [e.event_id for e in collector.stored if e.replayed]
-    assert replayed and min(replayed) == delivered[device.config.boot_id] + 1
+    assert replayed and min(replayed) == delivered[boot] + 1

@@ -58,18 +58,54 @@ def test_widening_crosses_the_32_bit_wrap() -> None:
     base = 5 * 2**32 - 1000
     sync.add(0.0, 0.0, base)
     times = np.array([2**32 - 900, 2**32 - 1, 0, 5, 2000], dtype=np.uint32)
-    widened = sync.widen(times)
+    widened = sync.widen(times, 0.003)  # received 3 ms after the CLOCK reply
     assert widened.tolist() == [base + 100, base + 999, base + 1000, base + 1005, base + 3000]
-    assert sync.last_clock == base + 3000
     assert sync.widen_event(2**32 - 500, 0.0) == base + 500, "an event lies before now"
-    assert sync.last_clock == base + 3000
+    assert sync.last_clock == base
+
+
+@pytest.mark.parametrize("clock_hz", [1_000_000, 2**31 + 12_345, 2**32 - 1])
+def test_a_slow_stream_at_any_legal_clock_rate_is_dated_in_the_right_wrap(clock_hz: int) -> None:
+    """SPEC section 13 (1.1): at a clock above 2 GHz, 2^31 ticks are less than a second, so a
+    1 Hz stream's samples are more than that apart and after the last CLOCK reply; each is
+    unwrapped against the estimated device clock when it arrived."""
+    sync = ClockSync(clock_hz)
+    boot = 7 * 2**32 + 123_456  # the clock at host instant 0
+    sync.add(0.0, 100e-6, boot + clock_hz // 20_000)
+    for k in range(1, 40):  # 1 Hz samples, no CLOCK reply in between, 2 ms on the way
+        latched = boot + k * clock_hz
+        widened = sync.widen(np.array([latched % 2**32], dtype=np.uint32), k + 0.002)
+        assert int(widened[0]) == latched, k
+        assert sync.widen_event(latched % 2**32, k + 0.002) == latched
+
+
+def test_a_late_answer_of_a_1_1_device_does_not_shift_the_clock() -> None:
+    """A 1.1 device reads its clock just before its CLOCK frame leaves (SPEC section 13), so
+    a device that takes 15 ms to answer puts all of that before the read; the midpoint of the
+    round trip (right for a 1.0 device, which may read it at any instant) is 7.5 ms off."""
+    rng = np.random.default_rng(9)
+
+    def device(t: float) -> int:
+        return 42_000_000 + int((t - 1000.0) * HZ)
+
+    late = ClockSync(HZ, upstream_s=50e-6)
+    middle = ClockSync(HZ)
+    for k in range(30):
+        sent = 1000.0 + 0.1 * k
+        answered = sent + 40e-6 + 15e-3 + rng.uniform(0, 2e-3)  # processing, then the read
+        received = answered + 50e-6 + rng.exponential(10e-6)
+        for sync in (late, middle):
+            sync.add(sent, received, device(answered))
+    t = 1003.0
+    assert abs(late.host_time_one(device(t)) - t) < 100e-6
+    assert abs(middle.host_time_one(device(t)) - t) > 5e-3
 
 
 def test_an_event_replayed_from_long_ago_is_placed_in_the_past() -> None:
     sync = ClockSync(HZ)
     base = 5 * 2**32 - 1000
     sync.add(100.0, 100.0, base)
-    for age in (0, 1, 2**31 + 5, 2**32 - HZ):
+    for age in (0, 1, 2**31 + 5, 2**32 - sync.margin_ticks - 1):
         assert sync.widen_event((base - age) % 2**32, 100.0) == base - age
     assert sync.widen_event((base + 10_000) % 2**32, 100.01) == base + 10_000, "latched just now"
 
@@ -78,7 +114,7 @@ def test_widening_needs_a_clock_and_pairs_must_be_ordered() -> None:
     sync = ClockSync(HZ)
     assert not sync.ready
     with pytest.raises(RuntimeError, match="CLOCK"):
-        sync.widen(np.zeros(1, dtype=np.uint32))
+        sync.widen(np.zeros(1, dtype=np.uint32), 0.0)
     with pytest.raises(ValueError, match="round trip"):
         sync.add(2.0, 1.0, 0)
     with pytest.raises(ValueError, match="positive"):

@@ -102,9 +102,9 @@ def answer(recovery: EventRecovery, ack: bool, now: float) -> None:
 def test_the_replay_of_the_last_id_of_a_range_asks_on_from_the_next_id() -> None:
     wire = Wire()
     commands = wire.channel()
-    ledger = EventLedger({7: 9})
-    recovery = EventRecovery(ledger, 7)
-    recovery.ask(ledger.connected(7), RESEND_COUNT, wire.t)
+    ledger = EventLedger({("A", 7): 9})
+    recovery = EventRecovery(ledger, ("A", 7))
+    recovery.ask(ledger.connected(("A", 7)), RESEND_COUNT, wire.t)
     request = recovery.due(wire.t)
     assert request == ResendEvents(10, RESEND_COUNT)
     recovery.sent(commands.send(request, 0.2))
@@ -116,9 +116,9 @@ def test_the_replay_of_the_last_id_of_a_range_asks_on_from_the_next_id() -> None
 
 
 def test_requests_merge_and_a_request_that_gets_no_further_backs_off() -> None:
-    ledger = EventLedger({7: 1})
-    ledger.accept(7, 5, 0)
-    recovery = EventRecovery(ledger, 7)
+    ledger = EventLedger({("A", 7): 1})
+    ledger.accept(("A", 7), 5, 0)
+    recovery = EventRecovery(ledger, ("A", 7))
     recovery.ask(4, 1, 0.0)
     recovery.ask(2, RESEND_COUNT, 0.0, delay_s=0.5)
     request = recovery.due(0.0)

@@ -11,7 +11,7 @@ import pytest
 from driver_rig import EngineServer, wait_for
 
 from aacmm_daemon.driver import ArmLink, ButtonChange, LinkState, PointPipeline
-from aacmm_daemon.emulator import EmulatedArm, Faults
+from aacmm_daemon.emulator import EmulatedArm, Faults, PtyEmulator
 from aacmm_daemon.kinematics import ParameterSet, paper_truth, probe_points
 
 CPR = 1 << 24
@@ -42,7 +42,7 @@ def test_points_equal_probe_points_of_the_emulators_pose(rig) -> None:
     assert latest.parameter_set_id == 1 and latest.counts == tuple(expected)
     stats = r.link.stats()
     assert stats.connected and stats.state == "streaming"
-    assert (stats.firmware, stats.protocol_version) == ("1.0.0", "1.0")
+    assert (stats.firmware, stats.protocol_version) == ("1.0.0", "1.1")
     assert (stats.serial, stats.boot_id) == (arm.serial, arm.boot_id)
     assert stats.crc_errors == stats.sequence_gaps == stats.reconnects == 0
     assert stats.points_computed >= 300 and stats.frames_received > stats.points_computed - 10
@@ -287,7 +287,7 @@ def test_events_gone_from_the_arms_ring_are_counted_lost(
     assert fired == [1, 2, 3, 4, 5, 6]
     with caplog.at_level(logging.ERROR, logger="aacmm_daemon.driver"):
         # A restarted daemon whose store already holds event 1 of this boot.
-        r = rig(arm, delivered_events={arm.boot_id: 1})
+        r = rig(arm, delivered_events={(arm.serial, arm.boot_id): 1})
         wait_for(lambda: r.link.stats().triggers_lost == 3, 5.0, "events 2-4 counted lost")
         wait_for(lambda: len(r.stored) == 2, 5.0, "the held events delivered")
     assert sorted(e.event_id for e in r.stored) == [5, 6]
@@ -319,7 +319,7 @@ def test_a_restarted_host_owns_what_fired_after_first_contact_and_nothing_before
     r.link.stop()
     assert [arm.trigger() for _ in range(3)] == [3, 4, 5]  # fired while the host was down
     boot_id, t0, _ = contacts[0]
-    r.link = ArmLink(r.port.path, r.pipeline, delivered_events={boot_id: (t0, None)})
+    r.link = ArmLink(r.port.path, r.pipeline, delivered_events={(arm.serial, boot_id): (t0, None)})
     r.link.start()
     wait_for(lambda: len(r.stored) == 3, 5.0, "the triggers fired while the host was down")
     assert [e.event_id for e in r.stored] == [3, 4, 5]
@@ -337,3 +337,27 @@ def test_a_failing_contact_record_is_reported_and_the_link_streams_on(rig) -> No
     assert "could not record first contact" in (r.link.last_error or "")
     arm.trigger()
     wait_for(lambda: len(r.stored) == 1, 5.0, "a trigger owned all the same")
+
+
+def test_a_compatible_arm_replacing_an_incompatible_one_is_identified_again(rig, tmp_path) -> None:
+    """F2: after a protocol 2.0 arm, a 1.x arm plugged into the same port is identified
+    within the (short) re-identify period and streams; the 2.0 arm only ever got IDENTIFY."""
+    assert ArmLink("/dev/null", PointPipeline()).incompatible_backoff_s <= 1.0
+    old = EmulatedArm(seed=13, protocol_version=(2, 0))
+    r = rig(old, start=False, link_path=tmp_path / "arm")
+    r.start(wait=False)
+    wait_for(lambda: r.link.state is LinkState.INCOMPATIBLE, 30.0, "the 2.0 arm refused")
+    wait_for(
+        lambda: r.link.stats().state_transitions.get("handshake->incompatible", 0) >= 2,
+        30.0,
+        "the 2.0 arm identified again",
+    )
+    assert r.port.stats().samples_sent == 0
+    r.port.stop()
+    new = EmulatedArm(seed=14)
+    r.port = PtyEmulator(new, link=tmp_path / "arm").start()
+    assert r.link.wait_connected(30.0), r.link.last_error
+    stats = r.link.stats()
+    assert (stats.serial, stats.protocol_version) == (new.serial, "1.1")
+    seen = r.points_since(0)
+    wait_for(lambda: r.points_since(seen) >= 20, 30.0, "points from the new arm")

@@ -76,7 +76,7 @@ def test_architecture_names_are_exported() -> None:
     missing = [name for name in ARCHITECTURE_NAMES if not hasattr(firmware_protocol, name)]
     assert missing == []
     assert set(firmware_protocol.__all__) >= set(ARCHITECTURE_NAMES)
-    assert (firmware_protocol.PROTOCOL_MAJOR, firmware_protocol.PROTOCOL_MINOR) == (1, 0)
+    assert (firmware_protocol.PROTOCOL_MAJOR, firmware_protocol.PROTOCOL_MINOR) == (1, 1)
     assert SYNC == 0xA5
 
 

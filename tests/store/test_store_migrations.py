@@ -21,7 +21,7 @@ EXPECTED_TABLES = {
     "verifications",
     "probes",
     "active_probe",
-    "arm_boots",
+    "arm_boot_records",
 }
 
 
@@ -112,11 +112,34 @@ def test_a_version_1_file_is_brought_forward_with_its_data_intact(db_path: Path)
         )
     assert _user_version(db_path) == 1
     with Store(db_path) as store:
-        assert store.schema_version == 2
+        assert store.schema_version == latest_version()
         assert [s.name for s in store.sessions()] == ["old"]
         [point] = store.points(1)
         assert (point.event_id, point.boot_id, point.x_mm) == (4, 77, 1.0)
-        assert store.known_boots() == {77: (None, 4)}, "T0 unknown, highest delivered kept"
+        # A boot never recorded: its serial is unknown (empty), the highest delivered kept.
+        assert store.known_boots() == {("", 77): (None, 4)}
         store.record_boot(77, 123, "AACMM-1")
-        assert store.known_boots() == {77: (123, 4)}
+        assert store.known_boots() == {("", 77): (None, 4), ("AACMM-1", 77): (123, None)}
     assert _tables(db_path) >= EXPECTED_TABLES
+
+
+def test_a_version_2_file_keeps_its_boots_named_by_their_serial(db_path: Path) -> None:
+    """Schema 3 names a boot by (serial, boot_id): the T0s and triggers of schema 2 carry over."""
+    db_path.parent.mkdir(parents=True)
+    with sqlite3.connect(db_path, isolation_level=None) as conn:
+        assert migrate(conn, MIGRATIONS[:2]) == 2
+        conn.execute("INSERT INTO sessions (name, kind, created) VALUES ('old', 'free', 1.0)")
+        conn.execute(
+            """INSERT INTO arm_boots (boot_id, t0_ticks, serial, first_seen, last_event_id)
+               VALUES (77, 500, 'AACMM-1', 1.0, 2)"""
+        )
+        conn.execute(
+            """INSERT INTO points (session_id, source, event_id, boot_id, seq, counts, q_deg,
+                   device_time_us, host_time, x_mm, y_mm, z_mm, parameter_set_id, created)
+               VALUES (1, 'trigger', 4, 77, 0, '[0,0,0,0,0,0]', '[0,0,0,0,0,0]', 5, 2.0,
+                   1.0, 2.0, 3.0, 1, 2.0)"""
+        )
+    with Store(db_path) as store:
+        assert store.known_boots() == {("AACMM-1", 77): (500, 4)}
+        [point] = store.points(1)
+        assert point.arm_serial == "AACMM-1"

@@ -238,4 +238,4 @@ def test_delivered_events_give_the_highest_stored_trigger_per_boot(
     store.add_point(second.id, make_record(source="trigger", event_id=9, boot_id=7))
     store.add_point(second.id, make_record(source="trigger", event_id=2, boot_id=8))
     store.add_point(second.id, make_record(source="manual"))
-    assert store.delivered_events() == {7: 9, 8: 2}
+    assert store.delivered_events() == {("", 7): 9, ("", 8): 2}  # boots of an arm without serial

@@ -44,6 +44,11 @@ class CapturedPoint(LivePoint):
     )
     event_id: int | None = Field(description="the probe event id (trigger points)")
     boot_id: int | None = Field(description="the arm's boot id when the event was latched")
+    arm_serial: str | None = Field(
+        default=None,
+        description="serial number of the arm that latched the event (trigger points); with "
+        "boot_id it names the arm's boot",
+    )
     reference_mm: Vector3 | None = Field(
         description="[x, y, z] in mm from a reference instrument; null when none was given"
     )
@@ -76,6 +81,7 @@ class TriggerMessage(LivePoint):
     type: Literal["trigger"] = "trigger"
     event_id: int
     boot_id: int
+    serial: str = Field(description="serial number of the arm that latched the event")
     replayed: bool = Field(description="re-sent by the arm after a reconnect")
     session_id: int | None = Field(description="the open session that stored it, if any")
     point_id: int | None = Field(description="the stored point's id, if stored")
