@@ -119,6 +119,10 @@ class PointPipeline:
         self._subscribers: tuple[Subscription, ...] = ()
         self._subscribe_lock = threading.Lock()
         self._latest: PointBatch | None = None
+        self._latest_at = 0.0
+        self._batches = 0
+        self._fresh = threading.Condition()
+        self._waiters = 0
         self._pending: deque[TriggerEvent] = deque()
         self._publish_lock = threading.Lock()
         self._retry_at = 0.0
@@ -150,6 +154,33 @@ class PointPipeline:
         batch = self._latest
         return None if batch is None else batch.point(-1)
 
+    def latest_age_s(self) -> float | None:
+        """How long ago (pipeline clock) the newest point was published; None before any."""
+        return None if self._latest is None else self._clock() - self._latest_at
+
+    def next_point(self, timeout_s: float, not_before: float | None = None) -> Point | None:
+        """The newest point of the first batch published after this call (a frame received
+        after it) whose newest sample was latched at or after host unix time ``not_before``,
+        waiting at most ``timeout_s``; None if none came. Blocks: call it from a worker
+        thread, not the event loop."""
+
+        def fresh() -> bool:
+            batch = self._latest
+            if self._batches == start or batch is None:
+                return False
+            return not_before is None or float(batch.host_time[-1]) >= not_before
+
+        with self._fresh:
+            start = self._batches
+            self._waiters += 1
+            try:
+                if not self._fresh.wait_for(fresh, timeout_s):
+                    return None
+            finally:
+                self._waiters -= 1
+            batch = self._latest
+        return None if batch is None else batch.point(-1)
+
     def subscribe(
         self, notify: Callable[[], object] | None = None, max_points: int = 4096
     ) -> Subscription:
@@ -174,8 +205,12 @@ class PointPipeline:
 
     # -- producer (reader thread) --------------------------------------------------------------
     def publish_points(self, batch: PointBatch) -> None:
-        self._latest = batch
+        self._latest, self._latest_at = batch, self._clock()
+        self._batches += 1
         self.points_published += len(batch)
+        if self._waiters:
+            with self._fresh:
+                self._fresh.notify_all()
         for sub in self._subscribers:
             self.subscriber_drops += sub._push(batch)
 

@@ -23,6 +23,10 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
+LIVE_WITHIN_S = 0.5
+"""A live point is stale when the arm is not streaming or no frame came for this long; a
+capture waits at most this long for a frame received after the request."""
+
 
 @dataclass(frozen=True)
 class CaptureStats:
@@ -135,6 +139,31 @@ class CaptureService:
         with self._lock:
             self._manual_points += 1
         return stored
+
+    def capture_now(
+        self,
+        session_id: int,
+        next_point: Callable[[float, float], Point | None],
+        streaming: bool,
+        *,
+        reference_mm: Sequence[float] | None = None,
+        note: str | None = None,
+    ) -> StoredPoint:
+        """Store the pose of a frame received after this call and latched after it
+        (``next_point(timeout_s, not_before)``, the pipeline's): never one from before, when
+        the arm may still have been moving."""
+        asked_at = self._clock()
+        if not streaming:
+            raise NoLivePointError(
+                "the arm is not connected and streaming: there is no current pose to capture"
+            )
+        point = next_point(LIVE_WITHIN_S, asked_at)
+        if point is None:
+            raise NoLivePointError(
+                f"no frame from the arm within {LIVE_WITHIN_S} s of the request: the link is "
+                "stale (is the arm still connected?)"
+            )
+        return self.capture(session_id, point, reference_mm=reference_mm, note=note)
 
     def stats(self) -> CaptureStats:
         with self._lock:

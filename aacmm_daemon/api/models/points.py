@@ -34,6 +34,16 @@ class LivePoint(Response):
     flags: int = Field(description="frame flags (bit 0 probe contact, 1-2 buttons, ...)")
 
 
+class LatestPoint(LivePoint):
+    """The newest live point, and whether it still shows where the arm is."""
+
+    stale: bool = Field(
+        description="true when the arm is not streaming or no frame has arrived for 0.5 s: "
+        "the point may no longer be where the probe is"
+    )
+    age_ms: float = Field(description="milliseconds since the point's frame was received")
+
+
 class CapturedPoint(LivePoint):
     """A point stored in a session."""
 

@@ -16,10 +16,12 @@ from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
 from fastapi.responses import StreamingResponse
 
 from aacmm_daemon.api.dependencies import Context
-from aacmm_daemon.api.models.points import STREAM_MESSAGES, DeviceStatus, LivePoint
+from aacmm_daemon.api.models.points import STREAM_MESSAGES, DeviceStatus, LatestPoint
 from aacmm_daemon.api.problems import Problem
 from aacmm_daemon.api.streaming import DEFAULT_RATE_HZ, MAX_RATE_HZ, ClientStream
+from aacmm_daemon.driver import LinkState
 from aacmm_daemon.services import NoLivePointError, NotFoundError
+from aacmm_daemon.services.capture import LIVE_WITHIN_S
 
 router = APIRouter(prefix="/v1", tags=["device"])
 
@@ -50,7 +52,7 @@ async def device(context: Context) -> object:
 
 @router.get(
     "/points/latest",
-    response_model=LivePoint,
+    response_model=LatestPoint,
     responses={
         404: {"model": Problem, "description": "no point received yet"},
         503: {"model": Problem, "description": "the active parameter set gives no finite point"},
@@ -58,16 +60,19 @@ async def device(context: Context) -> object:
 )
 async def latest(context: Context) -> object:
     """The newest compensated point (mm, in the arm's base frame) and the joint angles
-    (degrees) it was computed from."""
-    point = context.pipeline.latest()
-    if point is None:
+    (degrees) it was computed from; `stale` when the arm is not streaming or no frame came
+    for 0.5 s, `age_ms` since its frame was received."""
+    pipeline = context.pipeline
+    point, age_s = pipeline.latest(), pipeline.latest_age_s()
+    if point is None or age_s is None:
         raise NotFoundError("no point has been received from the arm yet")
     if not all(math.isfinite(v) for v in (point.x_mm, point.y_mm, point.z_mm)):
         raise NoLivePointError(
             f"parameter set {point.parameter_set_id} computes no finite point at this pose: "
             "activate another parameter set"
         )
-    return point.to_dict()
+    stale = context.link.state is not LinkState.STREAMING or age_s > LIVE_WITHIN_S
+    return {**point.to_dict(), "stale": stale, "age_ms": round(age_s * 1e3, 3)}
 
 
 @router.websocket("/points/stream")

@@ -16,6 +16,7 @@ from aacmm_daemon.api.dependencies import Context
 from aacmm_daemon.api.models.points import CapturedPoint, CaptureRequest, NoteUpdate, PointList
 from aacmm_daemon.api.models.sessions import SessionCreate, SessionList, SessionModel
 from aacmm_daemon.api.problems import Problem
+from aacmm_daemon.driver import LinkState
 from aacmm_daemon.services import NotFoundError
 from aacmm_daemon.services.artefacts import complete_artefact
 from aacmm_daemon.services.exports import observations_csv, points_ply, recompute
@@ -89,18 +90,25 @@ def close_session(session_id: int, context: Context) -> dict[str, object]:
     responses={
         **NOT_FOUND,
         409: {"model": Problem, "description": "the session is closed"},
-        503: {"model": Problem, "description": "no recent point from the arm"},
+        503: {
+            "model": Problem,
+            "description": "the arm is not streaming, or no frame came within 0.5 s",
+        },
     },
 )
 def capture_point(
     session_id: int, context: Context, body: Annotated[CaptureRequest | None, Body()] = None
 ) -> dict[str, object]:
-    """Capture the arm's current pose now, with an optional reference from an instrument.
-
-    The body may be left out (no reference, no note)."""
+    """Capture the arm's current pose now, with an optional reference from an instrument:
+    the pose of the first frame received after the request (503 when none comes within
+    0.5 s, or the arm is not streaming). The body may be left out (no reference, no note)."""
     body = body or CaptureRequest()
-    stored = context.capture.capture(
-        session_id, context.pipeline.latest(), reference_mm=body.reference_mm, note=body.note
+    stored = context.capture.capture_now(
+        session_id,
+        context.pipeline.next_point,
+        context.link.state is LinkState.STREAMING,
+        reference_mm=body.reference_mm,
+        note=body.note,
     )
     return stored.to_dict()
 
