@@ -1,8 +1,9 @@
 """The composition root: the one place where the daemon's parts are built and wired together.
 
-Settings -> Store -> the active parameter set (the nominal set, stored as set 1 and activated
-on the first start) -> PointPipeline (whose trigger sink is the capture service) -> the
-emulated arm on a pty, in emulator mode -> ArmLink -> AppContext -> FastAPI app -> uvicorn.
+Settings -> Store -> PointPipeline (whose trigger sink is the capture service) -> the one
+CompensationModel, given to the parameter service (which loads the active set: the nominal
+set, stored as set 1 and activated on the first start) and to ArmLink -> the emulated arm on a
+pty, in emulator mode -> ArmLink -> AppContext -> FastAPI app -> uvicorn.
 
 Start-up tells systemd READY once the API is listening and the arm is connected, or once the
 API is listening and the arm has not appeared within a few seconds (the daemon keeps waiting
@@ -30,7 +31,7 @@ import uvicorn
 from aacmm_daemon import notification
 from aacmm_daemon.api import AppContext, SecurityPolicy, create_app, is_loopback_host
 from aacmm_daemon.config import Settings
-from aacmm_daemon.driver import ArmLink, PointPipeline
+from aacmm_daemon.driver import ArmLink, CompensationModel, PointPipeline
 from aacmm_daemon.emulator.options import EmulatorSetup
 from aacmm_daemon.emulator.port import PtyEmulator
 from aacmm_daemon.emulator.trigger_timer import TriggerTimer
@@ -146,13 +147,15 @@ class Daemon:
             stack.callback(store.close)
             capture = CaptureService(store, max_age_s=max(1.0, 4 * settings.stale_timeout_s))
             pipeline = PointPipeline(trigger_sink=capture.record_trigger)
-            parameters = ParameterService(store, pipeline)
+            model = CompensationModel()  # the active set: the link reads it, the service swaps it
+            parameters = ParameterService(store, model)
             active = parameters.ensure_active(load_nominal(settings))
             log.info("active parameter set: %d (%s)", active.id, active.source)
             url, rate_hz = self._arm_url(stack)
             link = ArmLink(
                 url,
                 pipeline,
+                model=model,
                 baudrate=settings.baudrate,
                 stale_timeout_s=settings.stale_timeout_s,
                 rate_hz=rate_hz,

@@ -57,7 +57,7 @@ def _pipeline_stats(context: AppContext) -> dict[str, Any]:
         "subscriber_drops": pipeline.subscriber_drops,
         "subscribers": pipeline.subscriber_count,
         "pending_triggers": pipeline.pending_triggers,
-        "active_parameter_set_id": pipeline.parameters[0],
+        "active_parameter_set_id": context.parameters.active()[0],
     }
 
 

@@ -1,7 +1,13 @@
-"""The device driver: serial transport, link state machine, clock sync, compensation, pipeline."""
+"""The device driver: serial transport, the host protocol core and its read loop, clock sync,
+compensation, pipeline."""
 
 from aacmm_daemon.driver.clocksync import ClockSync
-from aacmm_daemon.driver.compensation import ActiveModel, CompensationError, Compensator
+from aacmm_daemon.driver.compensation import (
+    ActiveModel,
+    CompensationError,
+    CompensationModel,
+    Compensator,
+)
 from aacmm_daemon.driver.errorlog import LinkErrorRecord
 from aacmm_daemon.driver.errors import (
     ArmFaultError,
@@ -14,8 +20,8 @@ from aacmm_daemon.driver.errors import (
 from aacmm_daemon.driver.events import EventLedger
 from aacmm_daemon.driver.link import ArmLink
 from aacmm_daemon.driver.pipeline import PointPipeline, Subscription
-from aacmm_daemon.driver.points import ButtonChange, Point, PointBatch, TriggerEvent
-from aacmm_daemon.driver.session import Session
+from aacmm_daemon.driver.points import ButtonChange, Point, PointBatch, StoredAt, TriggerEvent
+from aacmm_daemon.driver.protocol import HostProtocol, LinkTiming
 from aacmm_daemon.driver.statistics import LinkState, LinkStats
 from aacmm_daemon.driver.transport import Transport
 
@@ -26,19 +32,22 @@ __all__ = [
     "ButtonChange",
     "ClockSync",
     "CompensationError",
+    "CompensationModel",
     "Compensator",
     "EventLedger",
     "HandshakeError",
+    "HostProtocol",
     "IncompatibleDeviceError",
     "LinkError",
     "LinkErrorRecord",
     "LinkState",
     "LinkStats",
+    "LinkTiming",
     "Point",
     "PointBatch",
     "PointPipeline",
-    "Session",
     "StaleLinkError",
+    "StoredAt",
     "Subscription",
     "Transport",
     "TransportError",

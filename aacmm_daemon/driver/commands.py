@@ -115,6 +115,11 @@ class CommandChannel:
     def outstanding(self) -> bool:
         return self._current is not None
 
+    @property
+    def deadline(self) -> float | None:
+        """When the outstanding command's answer is late (a retry or giving up is due)."""
+        return None if self._current is None else self._current.deadline
+
     def send(
         self,
         message: HostMessage,

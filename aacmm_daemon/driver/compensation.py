@@ -1,11 +1,14 @@
 """Compensation engine: encoder counts to joint angles to probe points with the active set.
 
-The active parameter set travels as one immutable `ActiveModel`; a batch reads that reference
-once, so every point in it is computed wholly with one set even while the API swaps sets.
+The active parameter set travels as one immutable `ActiveModel`, held by one
+`CompensationModel` that the daemon gives to both the link (which reads it once per batch, so
+every point in a batch is computed wholly with one set) and the parameter service (which
+swaps it).
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -14,6 +17,8 @@ import numpy as np
 from aacmm_daemon.driver.points import Point, PointBatch
 from aacmm_daemon.kinematics import ForwardModel, ParameterSet
 from firmware_protocol.messages import ENCODER_ERROR_MASK, JOINTS
+
+log = logging.getLogger(__name__)
 
 SCALAR_MAX = 12
 """Batches up to this size take the pure-Python path: below it numpy's per-call overhead
@@ -37,6 +42,30 @@ class ActiveModel:
         if not isinstance(parameters, ParameterSet):
             raise TypeError(f"expected a ParameterSet, got {type(parameters).__name__}")
         return cls(int(parameter_set_id), parameters, ForwardModel(parameters))
+
+
+class CompensationModel:
+    """The one holder of the active parameter set; swapping it is one reference assignment."""
+
+    def __init__(self, parameters: ParameterSet | None = None, parameter_set_id: int = 0) -> None:
+        self._active = ActiveModel.build(
+            parameter_set_id, ParameterSet.nominal() if parameters is None else parameters
+        )
+
+    @property
+    def active(self) -> ActiveModel:
+        """The active (id, set, forward model): read it once per batch."""
+        return self._active
+
+    @property
+    def parameters(self) -> tuple[int, ParameterSet]:
+        active = self._active
+        return active.parameter_set_id, active.parameters
+
+    def set(self, parameter_set_id: int, parameters: ParameterSet) -> None:
+        """Atomic swap: the next batch is computed wholly with the new set."""
+        self._active = ActiveModel.build(parameter_set_id, parameters)
+        log.info("active parameter set is now %d", parameter_set_id)
 
 
 def encoder_error_joints(flags: int) -> list[int]:

@@ -1,8 +1,10 @@
-"""The link to one arm: a reader thread running the connect / handshake / stream state machine.
+"""The link to one arm: the reader thread, the port, and the read loop around the protocol core.
 
 DISCONNECTED -> CONNECTING (open the port) -> HANDSHAKE (STOP_STREAM, IDENTIFY, clock burst,
 START_STREAM: SPEC section 16) -> STREAMING, or IDLE while a fault keeps the arm from
 streaming (until an I/O error, a stale line or stop()) -> BACKOFF -> CONNECTING ...
+All protocol decisions are `HostProtocol`'s (protocol.py); this module reads, hands the bytes
+and the time to it, and carries out the effects it returns.
 A device with another protocol major version is refused: INCOMPATIBLE, never streamed from,
 and identified again (IDENTIFY only, SPEC section 15) every ``incompatible_backoff_s``, so a
 compatible arm plugged in in its place is taken within about a second. Every error is logged,
@@ -12,6 +14,7 @@ ends the thread.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -19,17 +22,23 @@ from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 
 from aacmm_daemon.driver.commands import COMMAND_ATTEMPTS, COMMAND_TIMEOUT_S
-from aacmm_daemon.driver.errorlog import ErrorLog, LinkErrorRecord
-from aacmm_daemon.driver.errors import (
-    ArmFaultError,
-    IncompatibleDeviceError,
-    LinkError,
-    StaleLinkError,
+from aacmm_daemon.driver.compensation import CompensationModel
+from aacmm_daemon.driver.effects import (
+    ButtonReady,
+    Contact,
+    Effect,
+    LinkFailed,
+    PointsReady,
+    StateChanged,
+    TriggerReady,
+    Trouble,
+    Write,
 )
-from aacmm_daemon.driver.events import EventLedger, KnownBoot
-from aacmm_daemon.driver.handshake import Handshake
+from aacmm_daemon.driver.errorlog import ErrorLog, LinkErrorRecord
+from aacmm_daemon.driver.errors import IncompatibleDeviceError, LinkError
+from aacmm_daemon.driver.events import BootKey, EventLedger, KnownBoot
 from aacmm_daemon.driver.pipeline import PointPipeline
-from aacmm_daemon.driver.session import Session
+from aacmm_daemon.driver.protocol import HostProtocol, LinkTiming
 from aacmm_daemon.driver.statistics import (
     Counters,
     DecoderTotals,
@@ -38,7 +47,7 @@ from aacmm_daemon.driver.statistics import (
     LinkStats,
 )
 from aacmm_daemon.driver.transport import DEFAULT_BAUDRATE, Transport
-from firmware_protocol import PROTOCOL_MAJOR, IdentifyReply, StopStream
+from firmware_protocol import PROTOCOL_MAJOR, IdentifyReply
 
 log = logging.getLogger(__name__)
 
@@ -46,11 +55,6 @@ CLOCK_FRAME_BYTES = 15
 
 DEFAULT_STALE_TIMEOUT_S = 0.5
 """The daemon's default (SPEC section 14); raised to the spec's lower limit at slow rates."""
-
-
-def stale_limit(rate_hz: int) -> float:
-    """SPEC section 14: the least stale timeout at a rate, min(max(10 / rate, 0.1 s), 2.5 s)."""
-    return min(max(10.0 / rate_hz, 0.1), 2.5)
 
 
 class ArmLink:
@@ -61,6 +65,7 @@ class ArmLink:
         url: str,
         pipeline: PointPipeline,
         *,
+        model: CompensationModel | None = None,
         baudrate: int = DEFAULT_BAUDRATE,
         stale_timeout_s: float = DEFAULT_STALE_TIMEOUT_S,
         rate_hz: int = 1000,
@@ -71,16 +76,17 @@ class ArmLink:
         incompatible_backoff_s: float = 1.0,
         read_timeout_s: float = 0.02,
         read_interval_s: float = 0.002,
-        delivered_events: Mapping[int, KnownBoot] | None = None,
+        delivered_events: Mapping[BootKey, KnownBoot] | None = None,
         on_error: Callable[[LinkError | Exception], object] | None = None,
         on_state: Callable[[LinkState], object] | None = None,
         on_contact: Callable[[int, int, str], object] | None = None,
     ) -> None:
-        """``delivered_events`` is the durable record of the boots met before, {boot_id:
-        highest delivered id} or {boot_id: (T0 ticks, highest delivered id or None)}.
-        ``on_contact(boot_id, t0_ticks, serial)`` is called on the reader thread at first
-        contact with a boot, before any of its events is judged owned; it should make the
-        record durable (SPEC section 11.2) and return."""
+        """``model`` is the one holder of the active parameter set (shared with the parameter
+        service; nominal if not given). ``delivered_events`` is the durable record of the
+        boots met before, {(serial, boot_id): highest delivered id, or (T0 ticks, highest
+        delivered id or None)}. ``on_contact(boot_id, t0_ticks, serial)`` is called on the
+        reader thread at first contact with a boot, before any of its events is judged owned;
+        it should make the record durable (SPEC section 11.2) and return."""
         if not 1 <= rate_hz <= 0xFFFF:
             raise ValueError(f"stream rate must be 1..65535 Hz, got {rate_hz}")
         if stale_timeout_s <= 0:
@@ -92,10 +98,9 @@ class ArmLink:
             )
         self.url = url
         self.pipeline = pipeline
+        self.model = CompensationModel() if model is None else model
         self.stale_timeout_s = stale_timeout_s
-        self.rate_hz = rate_hz
-        self.command_timeout_s = command_timeout_s
-        self.command_attempts = command_attempts
+        self.timing = LinkTiming(rate_hz, stale_timeout_s, command_timeout_s, command_attempts)
         self.backoff_initial_s = backoff_initial_s
         self.backoff_max_s = backoff_max_s
         self.incompatible_backoff_s = incompatible_backoff_s
@@ -110,13 +115,12 @@ class ArmLink:
         self._meter = FrameRateMeter()
         self._transitions: Counter[str] = Counter()
         self._state = LinkState.DISCONNECTED
-        self._session: Session | None = None
+        self._protocol: HostProtocol | None = None
         self._identity: IdentifyReply | None = None
         self._handshakes = 0
         self._streamed = False
         self._stale_s = stale_timeout_s
         self._incompatible = False
-        self._fault_reported = 0
         self._retries = 0
         self._totals_lock = threading.Lock()
         self._stop = threading.Event()
@@ -143,8 +147,9 @@ class ArmLink:
         return self._errors.last
 
     @property
-    def session(self) -> Session | None:
-        return self._session
+    def protocol(self) -> HostProtocol | None:
+        """The protocol core of the current connection, if any."""
+        return self._protocol
 
     @property
     def reader_thread(self) -> threading.Thread | None:
@@ -173,20 +178,23 @@ class ArmLink:
         """A PING round trip behind every command in flight or due: True once it is
         acknowledged, so everything the arm sent before (replays included) has been handled.
         False if the link is not streaming or the answer does not come within ``timeout``."""
-        session = self._session
-        if session is None or self._state not in (LinkState.STREAMING, LinkState.IDLE):
+        protocol = self._protocol
+        if protocol is None or self._state not in (LinkState.STREAMING, LinkState.IDLE):
             return False
         done = threading.Event()
-        session.barriers.append(done)
+        protocol.barriers.append(done.set)
         return done.wait(timeout)
 
     def stats(self) -> LinkStats:
         identity, pipeline = self._identity, self.pipeline
         with self._totals_lock:  # a connection's counters move to the totals as it closes
-            session = self._session
-            decoded = self._decoded.plus(None if session is None else session.decoder.stats)
-            retries = self._retries + (0 if session is None else session.commands.retries)
-        sync = None if session is None else session.clock_sync
+            protocol = self._protocol
+            decoded = self._decoded.plus(
+                None if protocol is None else protocol.stream.decoder.stats
+            )
+            retries = self._retries + (0 if protocol is None else protocol.commands.retries)
+        measurement = None if protocol is None else protocol.measurement
+        sync = None if measurement is None else measurement.clock_sync
         synced = sync is not None and sync.ready
         now = time.monotonic()
         wall_offset = time.time() - now
@@ -224,13 +232,13 @@ class ArmLink:
             clock_offset_us=sync.offset_us(now, wall_offset) if synced else None,
             clock_drift_ppm=sync.drift_ppm if synced else None,
             clock_rtt_us=sync.min_rtt_s * 1e6 if synced else None,
-            device_error_code=0 if session is None else session.fault,
+            device_error_code=0 if protocol is None else protocol.stream.fault,
             stale_timeout_s=self._stale_s,
             command_retries=retries,
             state_transitions=dict(self._transitions),
         )
 
-    # -- state machine -------------------------------------------------------------------------
+    # -- state machine -----------------------------------------------------------------------
     def _set_state(self, state: LinkState) -> None:
         old = self._state
         if state is old:
@@ -248,17 +256,18 @@ class ArmLink:
             except Exception:
                 log.exception("the link state callback failed")
 
-    def _contact(self, boot_id: int, t0_ticks: int, serial: str) -> None:
+    def _contact(self, contact: Contact) -> None:
         if self.on_contact is None:
             return
         try:
-            self.on_contact(boot_id, t0_ticks, serial)
+            self.on_contact(contact.boot_id, contact.t0_ticks, contact.serial)
         except Exception as exc:
             # Owned in this run all the same; only a restart before any trigger is stored
             # would then miss the triggers fired while the daemon was down.
             self._errors.record(
                 LinkError(
-                    f"could not record first contact with arm {serial} (boot {boot_id:08x}): {exc}"
+                    f"could not record first contact with arm {contact.serial} "
+                    f"(boot {contact.boot_id:08x}): {exc}"
                 ),
                 logging.ERROR,
             )
@@ -294,35 +303,64 @@ class ArmLink:
     def _connect(self) -> None:
         """One connection, from open until it fails (an exception) or stop() is called."""
         self.transport.open()
-        session = Session(
-            self.transport.write,
-            self.pipeline,
-            self.ledger,
-            self._counters,
-            self.command_timeout_s,
-            command_attempts=self.command_attempts,
-            upstream_s=self.transport.transfer_s(CLOCK_FRAME_BYTES),
-            on_contact=self._contact,
+        timing = dataclasses.replace(
+            self.timing, upstream_s=self.transport.transfer_s(CLOCK_FRAME_BYTES)
         )
-        self._session = session
-        self._set_state(LinkState.HANDSHAKE)
-        handshake = Handshake(
-            self.url, session, lambda: self._pump(session), self._stop, self.command_timeout_s
-        )
-        try:
-            rate = handshake.run(self.rate_hz, stop_first=not self._incompatible)
-        finally:
-            if handshake.identity is not None:
-                self._identity = handshake.identity
-                self._incompatible = handshake.identity.protocol_major != PROTOCOL_MAJOR
-        if rate is None or self._stop.is_set():
-            return
-        self._use_stale_timeout(max(self.stale_timeout_s, stale_limit(rate)))
-        session.quiet_s = self._stale_s / 2
-        self._handshakes += 1
-        self._streamed = True
+        protocol = HostProtocol(self.model, self.ledger, self._counters, timing, self.url)
+        self._protocol = protocol
         self._meter.reset()
-        self._stream(session)
+        self._apply(protocol.start(time.monotonic(), stop_first=not self._incompatible))
+        interval, next_read = self.read_interval_s, 0.0
+        while not self._stop.is_set():
+            if interval and not protocol.commands.outstanding:
+                # Pacing reads halves the per-read cost at 1 kHz for at most this much latency;
+                # not while a command (a clock query) is out, so its answer is timed at once.
+                pause = next_read - time.monotonic()
+                if pause > 0:
+                    time.sleep(pause)
+            data = self.transport.read()
+            now = time.monotonic()
+            if data:
+                next_read = now + interval
+                self._apply(protocol.data_received(data, now, time.time() - now))
+            else:
+                self._apply(protocol.timer(now))
+            self.pipeline.service()
+            if self._meter.due(now):
+                self._meter.update(now, self._counters.samples_received)
+
+    def _apply(self, effects: list[Effect]) -> None:
+        """Carry out what the protocol asks, in order (a LinkFailed ends the connection)."""
+        pipeline = self.pipeline
+        for effect in effects:
+            kind = type(effect)
+            if kind is PointsReady:
+                pipeline.publish_points(effect.batch)
+            elif kind is Write:
+                self.transport.write(effect.data)
+            elif kind is TriggerReady:
+                pipeline.publish_trigger(effect.event)
+            elif kind is ButtonReady:
+                pipeline.publish_button(effect.change)
+            elif kind is StateChanged:
+                self._entered(effect.state)
+            elif kind is Contact:
+                self._contact(effect)
+            elif kind is Trouble:
+                self._errors.record(effect.error, effect.level)
+            elif kind is LinkFailed:
+                raise effect.error
+
+    def _entered(self, state: LinkState) -> None:
+        protocol = self._protocol
+        if protocol is not None and protocol.identity is not None:
+            self._identity = protocol.identity
+            self._incompatible = protocol.identity.protocol_major != PROTOCOL_MAJOR
+        if state in (LinkState.STREAMING, LinkState.IDLE) and self._state is LinkState.HANDSHAKE:
+            self._handshakes += 1
+            self._streamed = True
+            self._use_stale_timeout(protocol.stale_s)
+        self._set_state(state)
 
     def _use_stale_timeout(self, stale_s: float) -> None:
         """Log once (per value) that the configured timeout is below the protocol's limit."""
@@ -337,77 +375,22 @@ class ArmLink:
     def _disconnect(self) -> bool:
         """Close whatever is open; returns whether that connection got as far as streaming."""
         streamed, self._streamed = self._streamed, False
-        session = self._session
-        if session is not None:
-            session.commands.cancel_all()
-            if self._stop.is_set() and self.transport.is_open and session.identity is not None:
-                try:  # written, not waited for: the port closes now
-                    session.commands.send(StopStream(), self.command_timeout_s, attempts=1)
-                except LinkError as exc:
-                    log.warning("could not stop the arm's stream: %s", exc)
+        protocol = self._protocol
+        if protocol is not None:
+            if protocol.identity is not None:
+                self._identity = protocol.identity
+                self._incompatible = protocol.identity.protocol_major != PROTOCOL_MAJOR
+            stopping = self._stop.is_set() and self.transport.is_open
+            try:  # written, not waited for: the port closes now
+                for effect in protocol.close(stop_stream=stopping):
+                    if isinstance(effect, Write):
+                        self.transport.write(effect.data)
+            except LinkError as exc:
+                log.warning("could not stop the arm's stream: %s", exc)
             with self._totals_lock:
-                self._decoded.add(session.decoder.stats)
-                self._retries += session.commands.retries
-                self._session = None
+                self._decoded.add(protocol.stream.decoder.stats)
+                self._retries += protocol.commands.retries
+                self._protocol = None
         self._meter.reset()
         self.transport.close()
         return streamed
-
-    # -- streaming ---------------------------------------------------------------------------
-    def _pump(self, session: Session) -> bool:
-        data = self.transport.read()
-        now = time.monotonic()
-        if data:
-            session.feed(data, now)
-        else:
-            session.expire_partial(now)
-        return bool(data)
-
-    def _stream(self, session: Session) -> None:
-        """Read, process, service; between reads that found data, let a few frames gather.
-
-        Pacing reads at ``read_interval_s`` halves the per-read overhead at 1 kHz for at most
-        that much extra latency; it is skipped while a command (a clock query) is in flight,
-        so that the answer is timestamped the moment it arrives.
-        """
-        pipeline, meter, stale = self.pipeline, self._meter, self._stale_s
-        interval = self.read_interval_s
-        next_read = 0.0
-        while not self._stop.is_set():
-            self._follow_device(session)
-            if interval and not session.commands.outstanding:
-                pause = next_read - time.monotonic()
-                if pause > 0:
-                    time.sleep(pause)
-            if self._pump(session):
-                next_read = time.monotonic() + interval
-            now = time.monotonic()
-            session.service(now)
-            pipeline.service()
-            if meter.due(now):
-                meter.update(now, self._counters.samples_received)
-            if session.failure is not None:
-                raise StaleLinkError(
-                    f"{session.failure} on {self.url}: treating the link as disconnected"
-                )
-            silent = now - session.last_frame_at
-            if silent > stale:
-                raise StaleLinkError(
-                    f"no frame from the arm on {self.url} for {silent:.2f} s "
-                    f"(limit {stale:.2f} s): treating the link as disconnected"
-                )
-
-    def _follow_device(self, session: Session) -> None:
-        """STREAMING while the arm streams; IDLE (link alive, no points) while it does not."""
-        self._set_state(LinkState.STREAMING if session.device_streaming else LinkState.IDLE)
-        fault = session.fault
-        if fault != self._fault_reported:
-            self._fault_reported = fault
-            if fault:
-                self._errors.record(
-                    ArmFaultError(
-                        f"the arm on {self.url} reports fault code {fault} and cannot sample; "
-                        "streaming resumes when the fault clears"
-                    ),
-                    logging.ERROR,
-                )

@@ -16,9 +16,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 
-from aacmm_daemon.driver.compensation import ActiveModel
 from aacmm_daemon.driver.points import ButtonChange, Point, PointBatch, StoredAt, TriggerEvent
-from aacmm_daemon.kinematics import ParameterSet
 
 log = logging.getLogger(__name__)
 
@@ -101,21 +99,16 @@ class Subscription:
 
 
 class PointPipeline:
-    """Fan-out of live points and events; parameter set held as one swappable reference."""
+    """Fan-out of live points and events (it computes nothing: points come compensated)."""
 
     def __init__(
         self,
         trigger_sink: TriggerSink | None = None,
         *,
-        parameters: ParameterSet | None = None,
-        parameter_set_id: int = 0,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self._sink = trigger_sink
         self._clock = clock
-        self._model = ActiveModel.build(
-            parameter_set_id, ParameterSet.nominal() if parameters is None else parameters
-        )
         self._subscribers: tuple[Subscription, ...] = ()
         self._subscribe_lock = threading.Lock()
         self._latest: PointBatch | None = None
@@ -132,22 +125,6 @@ class PointPipeline:
         self.sink_failures = 0
         self.notify_errors = 0
         self.subscriber_drops = 0
-
-    # -- parameter set -----------------------------------------------------------------------
-    def set_parameters(self, parameter_set_id: int, parameters: ParameterSet) -> None:
-        """Atomic swap: the next batch is computed wholly with the new set."""
-        self._model = ActiveModel.build(parameter_set_id, parameters)
-        log.info("active parameter set is now %d", parameter_set_id)
-
-    @property
-    def parameters(self) -> tuple[int, ParameterSet]:
-        model = self._model
-        return model.parameter_set_id, model.parameters
-
-    @property
-    def model(self) -> ActiveModel:
-        """The active (id, set, forward model): read it once per batch."""
-        return self._model
 
     # -- consumers ---------------------------------------------------------------------------
     def latest(self) -> Point | None:

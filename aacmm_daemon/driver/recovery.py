@@ -44,6 +44,11 @@ class EventRecovery:
             self._end = max(self._end, end)
         self._due_at = min(self._due_at, now + delay_s)
 
+    @property
+    def due_at(self) -> float:
+        """When the next request is due (infinity when nothing is asked or one is out)."""
+        return math.inf if self.outstanding is not None else self._due_at
+
     def due(self, now: float) -> ResendEvents | None:
         """The request to send now, if one is due (the caller sends it and calls ``sent``)."""
         if self._first is None or now < self._due_at or self.outstanding is not None:

@@ -19,7 +19,7 @@ from aacmm_daemon.services.errors import InvalidInputError, NotFoundError
 from aacmm_daemon.store import ParameterRecord, Store
 
 if TYPE_CHECKING:
-    from aacmm_daemon.driver import PointPipeline
+    from aacmm_daemon.driver import CompensationModel
 
 ActivationGuard = Callable[[int, ParameterSet], None]
 """Called under the activation lock with the active (id, set); raise to refuse."""
@@ -42,9 +42,10 @@ def require_usable(parameter_set_id: int, parameters: ParameterSet) -> None:
 class ParameterService:
     """Parameter-set history, upload, activation and rollback."""
 
-    def __init__(self, store: Store, pipeline: PointPipeline) -> None:
+    def __init__(self, store: Store, model: CompensationModel) -> None:
+        """``model`` is the one holder of the active set, the link's too."""
         self._store = store
-        self._pipeline = pipeline
+        self._model = model
         self._lock = threading.Lock()
         self._parsed: dict[int, ParameterSet] = {}
 
@@ -64,7 +65,7 @@ class ParameterService:
                 record = self._store.activate_parameter_set(first.id)
                 if record is None:
                     raise NotFoundError(f"parameter set {first.id} vanished while activating it")
-            self._pipeline.set_parameters(record.id, self._parse(record))
+            self._model.set(record.id, self._parse(record))
             return record
 
     def history(self) -> list[ParameterRecord]:
@@ -82,8 +83,8 @@ class ParameterService:
         return cached if cached is not None else self._parse(self.record(parameter_set_id))
 
     def active(self) -> tuple[int, ParameterSet]:
-        """The set compensating live points now (the pipeline's copy, no store round trip)."""
-        return self._pipeline.parameters
+        """The set compensating live points now (the link's, no store round trip)."""
+        return self._model.parameters
 
     def upload(self, document: Mapping[str, Any], notes: str = "") -> ParameterRecord:
         """Validate a parameter-set JSON document and add it as a new, inactive version."""
@@ -101,18 +102,18 @@ class ParameterService:
     def activate(
         self, parameter_set_id: int, guard: ActivationGuard | None = None
     ) -> ParameterRecord:
-        """Make a stored set the active one (also a rollback); atomic for the pipeline."""
+        """Make a stored set the active one (also a rollback); atomic for the live points."""
         parameters = self.parameter_set(parameter_set_id)
         require_usable(parameter_set_id, parameters)
         with self._lock:
-            active_id, active = self._pipeline.parameters
+            active_id, active = self._model.parameters
             if guard is not None and active_id != parameter_set_id:
                 guard(active_id, active)
             record = self._store.activate_parameter_set(parameter_set_id)
             if record is None:
                 raise NotFoundError(f"parameter set {parameter_set_id} does not exist")
             try:
-                self._pipeline.set_parameters(parameter_set_id, parameters)
+                self._model.set(parameter_set_id, parameters)
             except BaseException:
                 self._store.activate_parameter_set(active_id)
                 raise

@@ -93,7 +93,7 @@ def test_a_busy_port_is_a_clear_error(tmp_path: Path, monkeypatch: pytest.Monkey
 def test_openapi_documents_units(http: httpx.Client) -> None:
     schema = http.get("/openapi.json").json()
     components = schema["components"]["schemas"]
-    assert "mm" in components["LivePoint"]["properties"]["x_mm"]["description"]
+    assert "mm" in components["LatestPoint"]["properties"]["x_mm"]["description"]
     assert "degrees" in str(components["EmulatorPose"]["properties"]["q_deg"])
     invalid = schema["paths"]["/v1/sessions"]["post"]["responses"]["422"]["content"]
     assert invalid == {

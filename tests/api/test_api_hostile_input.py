@@ -174,22 +174,22 @@ def test_points_that_overflow_are_a_503_and_the_stream_lives_on(
     emulated: RunningDaemon, http: httpx.Client
 ) -> None:
     """Were a 500 on /v1/points/latest and a WebSocket dropped without a close frame."""
-    pipeline = emulated.context.pipeline
-    active_id, active = pipeline.parameters
-    pipeline.set_parameters(999_999, overflowing_set())
+    model = emulated.context.link.model
+    active_id, active = model.parameters
+    model.set(999_999, overflowing_set())
     try:
         wait_until(lambda: http.get("/v1/points/latest").status_code == 503)
         assert "no finite point" in problem(http.get("/v1/points/latest"), 503)["detail"]
     finally:
-        pipeline.set_parameters(active_id, active)
+        model.set(active_id, active)
 
     async def point_after_the_overflow() -> dict[str, Any]:
         async with websockets.connect(f"{emulated.ws_url}/v1/points/stream?rate_hz=0") as ws:
-            pipeline.set_parameters(999_999, overflowing_set())
+            model.set(999_999, overflowing_set())
             try:
                 await asyncio.sleep(0.05)
             finally:
-                pipeline.set_parameters(active_id, active)
+                model.set(active_id, active)
                 restored = time.time()
             while True:
                 message = json.loads(await asyncio.wait_for(ws.recv(), 5))

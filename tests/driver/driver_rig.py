@@ -13,7 +13,14 @@ from typing import Any
 
 import numpy as np
 
-from aacmm_daemon.driver import ArmLink, ButtonChange, PointBatch, PointPipeline, TriggerEvent
+from aacmm_daemon.driver import (
+    ArmLink,
+    ButtonChange,
+    CompensationModel,
+    PointBatch,
+    PointPipeline,
+    TriggerEvent,
+)
 from aacmm_daemon.emulator import DeviceEngine, EmulatedArm, Faults, PtyEmulator
 from aacmm_daemon.kinematics import paper_truth
 from firmware_protocol import StreamDecoder
@@ -47,15 +54,16 @@ class Rig:
         self.arm = arm
         self.port = PtyEmulator(arm, link=link_path, faults=faults or Faults()).start()
         self.stored: list[TriggerEvent] = []
-        self.pipeline = PointPipeline(
-            trigger_sink=self.stored.append if sink is None else sink,
-            parameters=paper_truth(),
-            parameter_set_id=1,
-        )
+        self.pipeline = PointPipeline(trigger_sink=self.stored.append if sink is None else sink)
         self.items: list[PointBatch | TriggerEvent | ButtonChange] = []
         self._wake = threading.Event()
         self.sub = self.pipeline.subscribe(notify=self._wake.set, max_points=1_000_000)
-        self._options = {"backoff_initial_s": 0.05, "backoff_max_s": 0.2, **link_options}
+        self._options = {
+            "backoff_initial_s": 0.05,
+            "backoff_max_s": 0.2,
+            "model": CompensationModel(paper_truth(), 1),
+            **link_options,
+        }
         target = str(link_path) if link_path is not None else self.port.path
         self.link = ArmLink(target, self.pipeline, **self._options)
         self._stopping = threading.Event()

@@ -10,7 +10,7 @@ import pytest
 import serial
 from driver_rig import EngineServer, wait_for
 
-from aacmm_daemon.driver import ArmLink, LinkState, PointPipeline, StaleLinkError
+from aacmm_daemon.driver import ArmLink, CompensationModel, LinkState, PointPipeline, StaleLinkError
 from aacmm_daemon.emulator import EmulatedArm, Faults
 from aacmm_daemon.kinematics import paper_truth
 from firmware_protocol import Identify, MessageType, StartStream, StopStream, encode
@@ -20,14 +20,15 @@ POSE = [5.0, 10.0, 15.0, 20.0, 25.0, 30.0]
 
 def test_a_new_host_stops_the_previous_hosts_stream_first_and_takes_its_frames_calmly() -> None:
     arm = EmulatedArm(seed=30, initial_pose=POSE)
-    pipeline = PointPipeline(parameters=paper_truth(), parameter_set_id=1)
+    pipeline = PointPipeline()
+    truth = CompensationModel(paper_truth(), 1)
     errors: list[Exception] = []
     with EngineServer(arm, uart=True) as server:
         with socket.create_connection(("127.0.0.1", server.port)) as previous:
             previous.sendall(encode(Identify(), 0) + encode(StartStream(250), 1))
             wait_for(lambda: server.engine.rate_hz == 250, 2.0, "the previous host's stream")
         arm.trigger()  # nobody listens: it predates the new host's first contact
-        link = ArmLink(server.url, pipeline, on_error=errors.append)
+        link = ArmLink(server.url, pipeline, model=truth, on_error=errors.append)
         link.start()
         try:
             assert link.wait_connected(5.0), link.last_error
@@ -107,9 +108,10 @@ def test_a_stale_timeout_below_the_protocols_limit_is_raised_and_said_once(
 def test_an_arm_that_stops_answering_commands_makes_the_link_stale() -> None:
     arm = EmulatedArm(seed=34)
     errors: list[Exception] = []
-    pipeline = PointPipeline(parameters=paper_truth(), parameter_set_id=1)
+    pipeline = PointPipeline()
+    truth = CompensationModel(paper_truth(), 1)
     with EngineServer(arm) as server:
-        link = ArmLink(server.url, pipeline, on_error=errors.append, backoff_max_s=0.2)
+        link = ArmLink(server.url, pipeline, model=truth, on_error=errors.append, backoff_max_s=0.2)
         link.start()
         try:
             assert link.wait_connected(5.0), link.last_error

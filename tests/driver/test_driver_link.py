@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from driver_rig import EngineServer, wait_for
 
-from aacmm_daemon.driver import ArmLink, ButtonChange, LinkState, PointPipeline
+from aacmm_daemon.driver import ArmLink, ButtonChange, CompensationModel, LinkState, PointPipeline
 from aacmm_daemon.emulator import EmulatedArm, Faults, PtyEmulator
 from aacmm_daemon.kinematics import ParameterSet, paper_truth, probe_points
 
@@ -58,10 +58,10 @@ def test_parameter_swap_mid_stream_is_atomic_and_labelled(rig) -> None:
     sets = {1: paper_truth(), 2: ParameterSet.nominal()}
     wait_for(lambda: r.points_since(0) >= 50, 5.0, "first points")
     for k in range(60):
-        r.pipeline.set_parameters(2 - k % 2, sets[2 - k % 2])
+        r.link.model.set(2 - k % 2, sets[2 - k % 2])
         seen = r.points_since(0)
         wait_for(lambda seen=seen: r.points_since(seen) > 0, 30.0, "a batch between swaps")
-    r.pipeline.set_parameters(2, sets[2])
+    r.link.model.set(2, sets[2])
     seen = r.points_since(0)
     wait_for(lambda: r.points_since(seen) >= 50, 5.0, "points after the swaps")
     batches = r.batches()
@@ -130,7 +130,7 @@ def test_protocol_major_mismatch_is_refused(
 def test_clock_sync_follows_the_emulators_clock_across_the_32_bit_wrap(rig) -> None:
     arm = EmulatedArm(seed=7, clock_drift_ppm=60.0, clock_offset_ticks=2**32 - 1_500_000)
     r = rig(arm)
-    sync = r.link.session.clock_sync
+    sync = r.link.protocol.measurement.clock_sync
 
     def spanned() -> bool:  # the round trips the fit keeps span 2.5 s, across the wrap
         pairs = list(sync._pairs)
@@ -253,9 +253,10 @@ def test_a_missing_device_is_reported_not_raised() -> None:
 
 def test_a_socket_url_streams_like_a_serial_port() -> None:
     arm = EmulatedArm(seed=13, initial_pose=[1, 2, 3, 4, 5, 6])
-    pipeline = PointPipeline(parameters=paper_truth(), parameter_set_id=1)
+    pipeline = PointPipeline()
+    truth = CompensationModel(paper_truth(), 1)
     with EngineServer(arm) as server:
-        link = ArmLink(f"socket://127.0.0.1:{server.port}", pipeline)
+        link = ArmLink(f"socket://127.0.0.1:{server.port}", pipeline, model=truth)
         link.start()
         try:
             assert link.wait_connected(5.0), link.last_error

@@ -9,6 +9,7 @@ import pytest
 
 from aacmm_daemon.driver import (
     ButtonChange,
+    CompensationModel,
     Point,
     PointBatch,
     PointPipeline,
@@ -183,16 +184,16 @@ def test_closed_subscription_gets_nothing_more() -> None:
 
 
 def test_parameter_swap_is_one_reference() -> None:
-    pipeline = PointPipeline()
-    assert pipeline.parameters[0] == 0
-    assert pipeline.parameters[1] == ParameterSet.nominal()
+    holder = CompensationModel()
+    assert holder.parameters[0] == 0
+    assert holder.parameters[1] == ParameterSet.nominal()
     truth = paper_truth()
-    pipeline.set_parameters(5, truth)
-    model = pipeline.model
-    assert pipeline.parameters == (5, truth)
-    assert model.parameter_set_id == 5 and model.model.parameters is truth
+    holder.set(5, truth)
+    active = holder.active
+    assert holder.parameters == (5, truth)
+    assert active.parameter_set_id == 5 and active.model.parameters is truth
     with pytest.raises(TypeError):
-        pipeline.set_parameters(6, {"a_mm": []})
+        holder.set(6, {"a_mm": []})
 
 
 def test_point_batch_is_read_only_and_sliceable() -> None:
