@@ -21,8 +21,9 @@ from aacmm_daemon.driver.events import EventLedger
 from aacmm_daemon.driver.link import ArmLink
 from aacmm_daemon.driver.pipeline import PointPipeline, Subscription
 from aacmm_daemon.driver.points import ButtonChange, Point, PointBatch, StoredAt, TriggerEvent
-from aacmm_daemon.driver.protocol import HostProtocol, LinkTiming
+from aacmm_daemon.driver.protocol import HostProtocol
 from aacmm_daemon.driver.statistics import LinkState, LinkStats
+from aacmm_daemon.driver.timing import LinkTiming
 from aacmm_daemon.driver.transport import Transport
 
 __all__ = [

@@ -38,7 +38,7 @@ from aacmm_daemon.driver.errorlog import ErrorLog, LinkErrorRecord
 from aacmm_daemon.driver.errors import IncompatibleDeviceError, LinkError
 from aacmm_daemon.driver.events import BootKey, EventLedger, KnownBoot
 from aacmm_daemon.driver.pipeline import PointPipeline
-from aacmm_daemon.driver.protocol import HostProtocol, LinkTiming
+from aacmm_daemon.driver.protocol import HostProtocol
 from aacmm_daemon.driver.statistics import (
     Counters,
     DecoderTotals,
@@ -46,6 +46,7 @@ from aacmm_daemon.driver.statistics import (
     LinkState,
     LinkStats,
 )
+from aacmm_daemon.driver.timing import LinkTiming
 from aacmm_daemon.driver.transport import DEFAULT_BAUDRATE, Transport
 from firmware_protocol import PROTOCOL_MAJOR, IdentifyReply
 
