@@ -185,7 +185,7 @@ class CommandChannel:
     def expire(self, now: float) -> None:
         """Retry an unanswered command with a new SEQ, or give up after its last attempt."""
         pending = self._current
-        if pending is None or now <= pending.deadline:
+        if pending is None or now < pending.deadline:
             return
         if len(pending.sends) < pending.attempts:
             self.retries += 1

@@ -279,7 +279,7 @@ class HostProtocol:
         if self.phase is not Phase.RUNNING:
             return
         silent = now - self.last_frame_at
-        if silent > self.stale_s:
+        if silent >= self.stale_s:
             self.fail(
                 StaleLinkError(
                     f"no frame from the arm on {self.name} for {silent:.2f} s (limit "
