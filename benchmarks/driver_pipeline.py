@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/driver_pipeline.py`` (about a minute; ``--quick`` for a shorter run).
 Every figure is printed next to a baseline measured in the same process:
-- throughput of the batched path (Session.feed, exactly what the reader thread runs) against
+- throughput of the batched path (HostProtocol.data_received, what the reader thread runs) against
   the per-frame incremental path (decode frame by frame, one Point per frame);
 - reader-thread CPU at a 1 kHz emulator stream with read pacing on, against pacing off;
 - trigger -> subscriber latency with an in-memory sink and with a SQLite sink;
@@ -29,12 +29,14 @@ from aacmm_daemon.driver import (
     ActiveModel,
     ArmLink,
     ClockSync,
+    CompensationModel,
     Compensator,
     EventLedger,
+    HostProtocol,
     PointPipeline,
-    Session,
     TriggerEvent,
 )
+from aacmm_daemon.driver.effects import PointsReady
 from aacmm_daemon.driver.statistics import Counters
 from aacmm_daemon.emulator import EmulatedArm, PtyEmulator
 from aacmm_daemon.kinematics import paper_truth
@@ -75,27 +77,32 @@ def chunks(data: bytes, size: int) -> list[bytes]:
     return [data[i : i + size] for i in range(0, len(data), size)]
 
 
-def new_session(pipeline: PointPipeline) -> Session:
-    session = Session(lambda _: None, pipeline, EventLedger(), Counters())
-    session.adopt(IDENTITY)
-    session.clock_sync.add(0.0, 50e-6, 0)
-    return session
+def new_protocol() -> HostProtocol:
+    """A protocol core past its handshake, as the reader thread holds it while streaming."""
+    protocol = HostProtocol(CompensationModel(paper_truth(), 1), EventLedger(), Counters())
+    protocol.identity = IDENTITY
+    protocol.adopt()
+    protocol.measurement.clock_sync.add(0.0, 50e-6, 0)
+    return protocol
 
 
 def batched_rate(stream: list[bytes], frames: int) -> tuple[float, float]:
-    """Frames per second through Session.feed with a subscriber drained after every read."""
-    pipeline = PointPipeline(parameters=paper_truth(), parameter_set_id=1)
+    """Frames per second through HostProtocol.data_received (exactly what the reader thread
+    runs), its points published, a subscriber drained after every read."""
+    pipeline = PointPipeline()
     sub = pipeline.subscribe(max_points=1 << 20)
-    session = new_session(pipeline)
+    protocol = new_protocol()
     received = 0
     t0, c0 = time.perf_counter(), time.thread_time()
     for chunk in stream:
-        session.feed(chunk, 1.0)
+        for effect in protocol.data_received(chunk, 1.0):
+            if type(effect) is PointsReady:
+                pipeline.publish_points(effect.batch)
         for item in sub.drain():
             received += len(item)
     wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
-    stats = session.decoder.stats
-    lost = frames - session.counters.points_computed
+    stats = protocol.stream.decoder.stats
+    lost = frames - protocol.counters.points_computed
     assert lost == 0 and received == frames and stats.sequence_gaps == 0, "frames were lost"
     return frames / wall, frames / cpu
 
@@ -128,7 +135,7 @@ def throughput(frames: int) -> None:
     for size in (512, 4096, 16384, 65536):
         wall_rate, cpu_rate = batched_rate(chunks(data, size), frames)
         print(
-            f"batched Session.feed, {size:>6} B reads: {wall_rate:>12,.0f} frames/s "
+            f"batched protocol core, {size:>6} B reads: {wall_rate:>12,.0f} frames/s "
             f"({cpu_rate:,.0f}/s of thread CPU)  x{wall_rate / baseline:.1f} vs baseline, "
             "zero loss"
         )
@@ -159,9 +166,12 @@ def run_link(seconds: float, read_interval_s: float, faults_seed: int = 0) -> tu
     arm = EmulatedArm(seed=faults_seed)
     arm.follow_trajectory()
     with PtyEmulator(arm) as port:
-        pipeline = PointPipeline(parameters=paper_truth())
+        pipeline = PointPipeline()
         sub = pipeline.subscribe(max_points=100_000)
-        link = ArmLink(port.path, pipeline, rate_hz=1000, read_interval_s=read_interval_s)
+        model = CompensationModel(paper_truth(), 1)
+        link = ArmLink(
+            port.path, pipeline, model=model, rate_hz=1000, read_interval_s=read_interval_s
+        )
         link.start()
         assert link.wait_connected(5.0), link.last_error
         time.sleep(1.0)
@@ -208,7 +218,7 @@ def trigger_latency(count: int, sink_name: str, sink) -> np.ndarray:
     fired: dict[int, float] = {}
     seen: dict[int, float] = {}
     with PtyEmulator(arm) as port:
-        pipeline = PointPipeline(trigger_sink=sink, parameters=paper_truth())
+        pipeline = PointPipeline(trigger_sink=sink)
         wake = threading.Event()
         sub = pipeline.subscribe(notify=wake.set)
         link = ArmLink(port.path, pipeline)
@@ -298,7 +308,7 @@ def clock_error(seconds: float) -> None:
         assert link.wait_connected(5.0), link.last_error
         time.sleep(3.0)
         sub.drain()
-        sync = link.session.clock_sync
+        sync = link.protocol.measurement.clock_sync
         errors, naive = [], []
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:
