@@ -215,6 +215,9 @@ class Daemon:
             lifespan="on",
             timeout_graceful_shutdown=GRACEFUL_SHUTDOWN_S,
             ws_max_size=WS_MAX_MESSAGE_BYTES,
+            # The live stream is many small JSON messages: deflating each costs more CPU than
+            # the loopback or LAN bandwidth it saves, so it is not offered.
+            ws_per_message_deflate=False,
         )
         self._server = server = _Server(config)
         self._loop = asyncio.get_running_loop()

@@ -3,7 +3,8 @@
 Each client has its own bounded subscription, so a client that reads slowly loses its own
 oldest live points (counted) and never holds up the reader thread or another client. Points are
 decimated per client to the rate it asked for, on the device clock; probe triggers and button
-changes always go through, at once. The reader thread only sets a flag and wakes the loop.
+changes always go through, at once. The reader thread only sets a flag and wakes the loop, and
+only when the client has something to send: a point due at its rate, or an event.
 """
 
 from __future__ import annotations
@@ -47,6 +48,14 @@ class Decimator:
         self._next: float | None = None
         self._last: int | None = None
 
+    def due(self, device_time_us: int) -> bool:
+        """Whether a point at this device time would be kept (read from the reader thread:
+        a slightly stale answer only makes one wake-up early or one batch late)."""
+        following, last = self._next, self._last
+        if not self.period_us or following is None or last is None:
+            return True
+        return device_time_us >= following or device_time_us < last
+
     def select(self, device_time_us: list[int]) -> list[int]:
         if not self.period_us:
             return list(range(len(device_time_us)))
@@ -73,7 +82,16 @@ class ClientStream:
         self._loop = asyncio.get_running_loop()
         self._woken = False
         self._closed = False
-        self._subscription = hub.pipeline.subscribe(notify=self._wake, max_points=hub.max_points)
+        self._subscription = hub.pipeline.subscribe(
+            notify=self._wake, max_points=hub.max_points, wake_if=self._has_work
+        )
+
+    def _has_work(self, item: PointBatch | TriggerEvent | ButtonChange) -> bool:
+        """Reader thread: a batch of points none of which is due yet does not wake the loop
+        (a 30 Hz client is woken about 30 times a second, not at every read)."""
+        if not isinstance(item, PointBatch) or not len(item):
+            return True
+        return self._decimator.due(int(item.device_time_us[-1]))
 
     def _wake(self) -> None:
         """Reader thread: schedule one wake-up per drain, however many batches arrive."""

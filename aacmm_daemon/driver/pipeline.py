@@ -31,7 +31,11 @@ class Subscription:
     """One consumer's queue: bounded in live points, unbounded (and rare) in events."""
 
     def __init__(
-        self, pipeline: PointPipeline, notify: Callable[[], object] | None, max_points: int
+        self,
+        pipeline: PointPipeline,
+        notify: Callable[[], object] | None,
+        max_points: int,
+        wake_if: Callable[[Item], bool] | None = None,
     ) -> None:
         if max_points < 1:
             raise ValueError(f"a subscription must hold at least one point, got {max_points}")
@@ -39,6 +43,7 @@ class Subscription:
         self.dropped_points = 0
         self._pipeline = pipeline
         self._notify = notify
+        self._wake_if = wake_if
         self._lock = threading.Lock()
         self._items: deque[Item] = deque()
         self._points = 0
@@ -54,7 +59,7 @@ class Subscription:
                 if self._points > self.max_points:
                     dropped = self._trim(self._points - self.max_points)
                     self.dropped_points += dropped
-        if self._notify is not None:
+        if self._notify is not None and (self._wake_if is None or self._wake_if(item)):
             try:
                 self._notify()
             except Exception:
@@ -159,10 +164,15 @@ class PointPipeline:
         return None if batch is None else batch.point(-1)
 
     def subscribe(
-        self, notify: Callable[[], object] | None = None, max_points: int = 4096
+        self,
+        notify: Callable[[], object] | None = None,
+        max_points: int = 4096,
+        wake_if: Callable[[Item], bool] | None = None,
     ) -> Subscription:
-        """``notify()`` runs on the reader thread after each push: keep it tiny."""
-        sub = Subscription(self, notify, max_points)
+        """``notify()`` runs on the reader thread after a push, for every item or only those
+        for which ``wake_if(item)`` holds (a slow consumer wakes when it has work): keep both
+        tiny. Items are queued either way."""
+        sub = Subscription(self, notify, max_points, wake_if)
         with self._subscribe_lock:
             self._subscribers = (*self._subscribers, sub)
         return sub
