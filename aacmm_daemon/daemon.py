@@ -146,7 +146,9 @@ class Daemon:
             store = Store(Path(settings.data_dir) / STORE_FILE)
             stack.callback(store.close)
             capture = CaptureService(store, max_age_s=max(1.0, 4 * settings.stale_timeout_s))
-            pipeline = PointPipeline(trigger_sink=capture.record_trigger)
+            # Triggers are stored on a thread of their own, and announced once committed.
+            pipeline = PointPipeline(trigger_sink=capture.record_trigger, background=True)
+            stack.callback(pipeline.close)
             model = CompensationModel()  # the active set: the link reads it, the service swaps it
             parameters = ParameterService(store, model)
             active = parameters.ensure_active(load_nominal(settings))

@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import serial
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -44,6 +45,7 @@ from firmware_protocol import (
     SAMPLE_RECORD,
     IdentifyReply,
     Sample,
+    StartStream,
     Status,
     StreamDecoder,
     encode,
@@ -187,12 +189,43 @@ def run_link(seconds: float, read_interval_s: float, faults_seed: int = 0) -> tu
     return 100.0 * cpu / wall, int(points / wall)
 
 
+def bare_read_loop(seconds: float) -> float:
+    """The floor: a thread that only reads the same 1 kHz stream off the pty (whatever is there
+    at each wake-up) and does nothing with it; percent of one core."""
+    arm = EmulatedArm(seed=0)
+    arm.follow_trajectory()
+    with PtyEmulator(arm) as port:
+        tty = serial.Serial(port.path, timeout=0.02)
+        tty.write(encode(StartStream(1000), 0))
+        done = threading.Event()
+        used: list[float] = []
+
+        def read() -> None:
+            c0, t0 = time.thread_time(), time.monotonic()
+            while not done.is_set():
+                tty.read(max(1, tty.in_waiting))
+            used.append(100.0 * (time.thread_time() - c0) / (time.monotonic() - t0))
+
+        reader = threading.Thread(target=read)
+        reader.start()
+        done.wait(seconds)
+        done.set()
+        reader.join()
+        tty.close()
+    return used[0]
+
+
 def cpu_at_1khz(seconds: float) -> None:
     print(f"\n== daemon-side CPU at a 1 kHz emulator stream ({seconds:.0f} s, reader thread) ==")
+    bare = bare_read_loop(seconds / 2)
     paced, rate = run_link(seconds, 0.002)
     unpaced, _ = run_link(seconds / 2, 0.0)
-    print(f"read pacing 2 ms (default): {paced:.2f} % of one core at {rate} points/s")
-    print(f"no pacing (baseline):       {unpaced:.2f} % of one core  (x{unpaced / paced:.2f})")
+    print(f"bare pty read loop (floor):  {bare:.2f} % of one core")
+    print(
+        f"read pacing 2 ms (default): {paced:.2f} % of one core at {rate} points/s "
+        f"(x{paced / bare:.2f} the bare loop)"
+    )
+    print(f"no pacing:                  {unpaced:.2f} % of one core  (x{unpaced / bare:.2f})")
 
 
 def sqlite_sink(path: Path):

@@ -111,9 +111,16 @@ class PointPipeline:
         trigger_sink: TriggerSink | None = None,
         *,
         clock: Callable[[], float] = time.monotonic,
+        background: bool = False,
     ) -> None:
+        """``background``: the sink runs on a thread of its own, so the reader thread never
+        waits for a commit (the daemon's choice); otherwise on the publishing thread."""
         self._sink = trigger_sink
         self._clock = clock
+        self._flushing = threading.Lock()
+        self._work = threading.Event()
+        self._closed = False
+        self._worker: threading.Thread | None = None
         self._subscribers: tuple[Subscription, ...] = ()
         self._subscribe_lock = threading.Lock()
         self._latest: PointBatch | None = None
@@ -130,6 +137,11 @@ class PointPipeline:
         self.sink_failures = 0
         self.notify_errors = 0
         self.subscriber_drops = 0
+        if background and trigger_sink is not None:
+            self._worker = threading.Thread(
+                target=self._persist, name="aacmm-triggers", daemon=True
+            )
+            self._worker.start()
 
     # -- consumers ---------------------------------------------------------------------------
     def latest(self) -> Point | None:
@@ -209,36 +221,69 @@ class PointPipeline:
         """Persist, then announce; behind any trigger still waiting for the sink."""
         with self._publish_lock:
             self._pending.append(event)
-            if len(self._pending) == 1 or self._clock() >= self._retry_at:
-                self._flush()
+            due = len(self._pending) == 1 or self._clock() >= self._retry_at
+        if due:
+            self._offer()
 
     def service(self) -> None:
         """Offer waiting triggers to the sink again once their retry is due."""
         if self._pending and self._clock() >= self._retry_at:
-            with self._publish_lock:
+            self._offer()
+
+    def close(self, timeout: float = 10.0) -> None:
+        """Stop the background sink thread once what is pending is stored (or fails again)."""
+        self._closed = True
+        self._work.set()
+        if self._worker is not None:
+            self._worker.join(timeout)
+
+    def _offer(self) -> None:
+        if self._worker is not None:
+            self._work.set()
+        else:
+            self._flush()
+
+    def _persist(self) -> None:
+        """The background sink thread: store and announce as triggers come."""
+        while True:
+            wait = None if not self._pending else max(0.0, self._retry_at - self._clock())
+            self._work.wait(wait)
+            self._work.clear()
+            if self._pending and self._clock() >= self._retry_at:
                 self._flush()
+            if self._closed:
+                return
 
     def _flush(self) -> None:
-        while self._pending:
-            event = self._pending[0]
-            if self._sink is not None:
-                try:
-                    stored = self._sink(event)
-                except Exception:
-                    self.sink_failures += 1
-                    self._retry_at = self._clock() + self._retry_s
-                    log.exception(
-                        "storing probe trigger %d failed; %d trigger(s) held, retrying in %.1f s",
-                        event.event_id,
-                        len(self._pending),
-                        self._retry_s,
-                    )
-                    self._retry_s = min(2 * self._retry_s, SINK_RETRY_MAX_S)
-                    return
-                if isinstance(stored, StoredAt):
-                    event = dataclasses.replace(event, stored=stored)
-            self._pending.popleft()
-            self._retry_s = SINK_RETRY_S
-            self.triggers_delivered += 1
-            for sub in self._subscribers:
-                sub._push(event)
+        """Offer the waiting triggers to the sink in order, each outside the publish lock (the
+        reader thread never waits for a commit); announce each once it is stored."""
+        with self._flushing:
+            while True:
+                with self._publish_lock:
+                    if not self._pending:
+                        return
+                    event = self._pending[0]
+                if self._sink is not None:
+                    try:
+                        stored = self._sink(event)
+                    except Exception:
+                        with self._publish_lock:
+                            self.sink_failures += 1
+                            self._retry_at = self._clock() + self._retry_s
+                            log.exception(
+                                "storing probe trigger %d failed; %d trigger(s) held, retrying "
+                                "in %.1f s",
+                                event.event_id,
+                                len(self._pending),
+                                self._retry_s,
+                            )
+                            self._retry_s = min(2 * self._retry_s, SINK_RETRY_MAX_S)
+                        return
+                    if isinstance(stored, StoredAt):
+                        event = dataclasses.replace(event, stored=stored)
+                with self._publish_lock:
+                    self._pending.popleft()
+                    self._retry_s = SINK_RETRY_S
+                    self.triggers_delivered += 1
+                for sub in self._subscribers:
+                    sub._push(event)
