@@ -58,7 +58,7 @@ def _streaming(host: EngineHost, rate: int = 1000) -> None:
 def test_identify_replies_then_acks(host: EngineHost) -> None:
     frames = host.send(Identify())
     reply, ack = (f.message for f in frames)
-    assert reply == IdentifyReply(1, 0, (1, 0, 0), 1000, 1_000_000, 0xB007, "SN-1234", (CPR,) * 6)
+    assert reply == IdentifyReply(1, 1, (1, 0, 0), 1000, 1_000_000, 0xB007, "SN-1234", (CPR,) * 6)
     assert ack == Ack(0, 0x81)
     assert [f.seq for f in frames] == [0, 1]
 
