@@ -62,7 +62,9 @@ def test_a_lagging_client_loses_its_oldest_points_never_a_trigger(tmp_path: Path
                     await asyncio.sleep(0)
                 point = batch(999_000, 1).point(0)
                 pipeline.publish_trigger(TriggerEvent(7, 42, point, False))
-                await asyncio.sleep(0.05)
+                async with asyncio.timeout(30):  # everything reaches the client that reads
+                    while "trigger" not in kept:
+                        await asyncio.sleep(0)
                 keeping_up.close()
                 await reader
                 received = []
