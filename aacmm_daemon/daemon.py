@@ -1,8 +1,9 @@
 """The composition root: the one place where the daemon's parts are built and wired together.
 
-Settings -> Store -> the active parameter set (the nominal set, stored as set 1 and activated
-on the first start) -> PointPipeline (whose trigger sink is the capture service) -> the
-emulated arm on a pty, in emulator mode -> ArmLink -> AppContext -> FastAPI app -> uvicorn.
+Settings -> Store -> PointPipeline (whose trigger sink is the capture service) -> the one
+CompensationModel, given to the parameter service (which loads the active set: the nominal
+set, stored as set 1 and activated on the first start) and to ArmLink -> the emulated arm on a
+pty, in emulator mode -> ArmLink -> AppContext -> FastAPI app -> uvicorn.
 
 Start-up tells systemd READY once the API is listening and the arm is connected, or once the
 API is listening and the arm has not appeared within a few seconds (the daemon keeps waiting
@@ -30,7 +31,7 @@ import uvicorn
 from aacmm_daemon import notification
 from aacmm_daemon.api import AppContext, SecurityPolicy, create_app, is_loopback_host
 from aacmm_daemon.config import Settings
-from aacmm_daemon.driver import ArmLink, PointPipeline
+from aacmm_daemon.driver import ArmLink, CompensationModel, PointPipeline
 from aacmm_daemon.driver.temperature import configure_temperatures
 from aacmm_daemon.emulator.options import EmulatorSetup
 from aacmm_daemon.emulator.port import PtyEmulator
@@ -152,16 +153,20 @@ class Daemon:
             store = Store(Path(settings.data_dir) / STORE_FILE)
             stack.callback(store.close)
             capture = CaptureService(store, max_age_s=max(1.0, 4 * settings.stale_timeout_s))
-            pipeline = PointPipeline(trigger_sink=capture.record_trigger)
-            configure_temperatures(pipeline.temperatures, settings)
-            capture.temperatures = lambda: pipeline.temperatures.readings
-            parameters = ParameterService(store, pipeline)
+            # Triggers are stored on a thread of their own, and announced once committed.
+            pipeline = PointPipeline(trigger_sink=capture.record_trigger, background=True)
+            stack.callback(pipeline.close)
+            model = CompensationModel()  # the active set: the link reads it, the service swaps it
+            configure_temperatures(model.temperatures, settings)
+            capture.temperatures = lambda: model.temperatures.readings
+            parameters = ParameterService(store, model)
             active = parameters.ensure_active(load_nominal(settings))
             log.info("active parameter set: %d (%s)", active.id, active.source)
             url, rate_hz = self._arm_url(stack)
             link = ArmLink(
                 url,
                 pipeline,
+                model=model,
                 baudrate=settings.baudrate,
                 stale_timeout_s=settings.stale_timeout_s,
                 rate_hz=rate_hz,
@@ -221,6 +226,9 @@ class Daemon:
             lifespan="on",
             timeout_graceful_shutdown=GRACEFUL_SHUTDOWN_S,
             ws_max_size=WS_MAX_MESSAGE_BYTES,
+            # The live stream is many small JSON messages: deflating each costs more CPU than
+            # the loopback or LAN bandwidth it saves, so it is not offered.
+            ws_per_message_deflate=False,
         )
         self._server = server = _Server(config)
         self._loop = asyncio.get_running_loop()

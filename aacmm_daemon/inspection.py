@@ -28,7 +28,10 @@ class InspectionLinks:
         self.ippdme: IppDmeServer | None = None
         if settings.ippdme_port is not None:
             machine = ArmMachine(
-                context.probes, context.pipeline, stale_s=max(1.0, 4 * settings.stale_timeout_s)
+                context.probes,
+                context.pipeline,
+                lambda: context.parameters.active()[0],
+                stale_s=max(1.0, 4 * settings.stale_timeout_s),
             )
             self.ippdme = IppDmeServer(
                 machine,

@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/driver_pipeline.py`` (about a minute; ``--quick`` for a shorter run).
 Every figure is printed next to a baseline measured in the same process:
-- throughput of the batched path (Session.feed, exactly what the reader thread runs) against
+- throughput of the batched path (HostProtocol.data_received, what the reader thread runs) against
   the per-frame incremental path (decode frame by frame, one Point per frame);
 - reader-thread CPU at a 1 kHz emulator stream with read pacing on, against pacing off;
 - trigger -> subscriber latency with an in-memory sink and with a SQLite sink;
@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import serial
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -29,12 +30,14 @@ from aacmm_daemon.driver import (
     ActiveModel,
     ArmLink,
     ClockSync,
+    CompensationModel,
     Compensator,
     EventLedger,
+    HostProtocol,
     PointPipeline,
-    Session,
     TriggerEvent,
 )
+from aacmm_daemon.driver.effects import PointsReady
 from aacmm_daemon.driver.statistics import Counters
 from aacmm_daemon.emulator import EmulatedArm, PtyEmulator
 from aacmm_daemon.kinematics import paper_truth
@@ -42,6 +45,7 @@ from firmware_protocol import (
     SAMPLE_RECORD,
     IdentifyReply,
     Sample,
+    StartStream,
     Status,
     StreamDecoder,
     encode,
@@ -75,27 +79,32 @@ def chunks(data: bytes, size: int) -> list[bytes]:
     return [data[i : i + size] for i in range(0, len(data), size)]
 
 
-def new_session(pipeline: PointPipeline) -> Session:
-    session = Session(lambda _: None, pipeline, EventLedger(), Counters())
-    session.adopt(IDENTITY)
-    session.clock_sync.add(0.0, 50e-6, 0)
-    return session
+def new_protocol() -> HostProtocol:
+    """A protocol core past its handshake, as the reader thread holds it while streaming."""
+    protocol = HostProtocol(CompensationModel(paper_truth(), 1), EventLedger(), Counters())
+    protocol.identity = IDENTITY
+    protocol.adopt()
+    protocol.measurement.clock_sync.add(0.0, 50e-6, 0)
+    return protocol
 
 
 def batched_rate(stream: list[bytes], frames: int) -> tuple[float, float]:
-    """Frames per second through Session.feed with a subscriber drained after every read."""
-    pipeline = PointPipeline(parameters=paper_truth(), parameter_set_id=1)
+    """Frames per second through HostProtocol.data_received (exactly what the reader thread
+    runs), its points published, a subscriber drained after every read."""
+    pipeline = PointPipeline()
     sub = pipeline.subscribe(max_points=1 << 20)
-    session = new_session(pipeline)
+    protocol = new_protocol()
     received = 0
     t0, c0 = time.perf_counter(), time.thread_time()
     for chunk in stream:
-        session.feed(chunk, 1.0)
+        for effect in protocol.data_received(chunk, 1.0):
+            if type(effect) is PointsReady:
+                pipeline.publish_points(effect.batch)
         for item in sub.drain():
             received += len(item)
     wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
-    stats = session.decoder.stats
-    lost = frames - session.counters.points_computed
+    stats = protocol.stream.decoder.stats
+    lost = frames - protocol.counters.points_computed
     assert lost == 0 and received == frames and stats.sequence_gaps == 0, "frames were lost"
     return frames / wall, frames / cpu
 
@@ -128,7 +137,7 @@ def throughput(frames: int) -> None:
     for size in (512, 4096, 16384, 65536):
         wall_rate, cpu_rate = batched_rate(chunks(data, size), frames)
         print(
-            f"batched Session.feed, {size:>6} B reads: {wall_rate:>12,.0f} frames/s "
+            f"batched protocol core, {size:>6} B reads: {wall_rate:>12,.0f} frames/s "
             f"({cpu_rate:,.0f}/s of thread CPU)  x{wall_rate / baseline:.1f} vs baseline, "
             "zero loss"
         )
@@ -159,9 +168,12 @@ def run_link(seconds: float, read_interval_s: float, faults_seed: int = 0) -> tu
     arm = EmulatedArm(seed=faults_seed)
     arm.follow_trajectory()
     with PtyEmulator(arm) as port:
-        pipeline = PointPipeline(parameters=paper_truth())
+        pipeline = PointPipeline()
         sub = pipeline.subscribe(max_points=100_000)
-        link = ArmLink(port.path, pipeline, rate_hz=1000, read_interval_s=read_interval_s)
+        model = CompensationModel(paper_truth(), 1)
+        link = ArmLink(
+            port.path, pipeline, model=model, rate_hz=1000, read_interval_s=read_interval_s
+        )
         link.start()
         assert link.wait_connected(5.0), link.last_error
         time.sleep(1.0)
@@ -177,12 +189,43 @@ def run_link(seconds: float, read_interval_s: float, faults_seed: int = 0) -> tu
     return 100.0 * cpu / wall, int(points / wall)
 
 
+def bare_read_loop(seconds: float) -> float:
+    """The floor: a thread that only reads the same 1 kHz stream off the pty (whatever is there
+    at each wake-up) and does nothing with it; percent of one core."""
+    arm = EmulatedArm(seed=0)
+    arm.follow_trajectory()
+    with PtyEmulator(arm) as port:
+        tty = serial.Serial(port.path, timeout=0.02)
+        tty.write(encode(StartStream(1000), 0))
+        done = threading.Event()
+        used: list[float] = []
+
+        def read() -> None:
+            c0, t0 = time.thread_time(), time.monotonic()
+            while not done.is_set():
+                tty.read(max(1, tty.in_waiting))
+            used.append(100.0 * (time.thread_time() - c0) / (time.monotonic() - t0))
+
+        reader = threading.Thread(target=read)
+        reader.start()
+        done.wait(seconds)
+        done.set()
+        reader.join()
+        tty.close()
+    return used[0]
+
+
 def cpu_at_1khz(seconds: float) -> None:
     print(f"\n== daemon-side CPU at a 1 kHz emulator stream ({seconds:.0f} s, reader thread) ==")
+    bare = bare_read_loop(seconds / 2)
     paced, rate = run_link(seconds, 0.002)
     unpaced, _ = run_link(seconds / 2, 0.0)
-    print(f"read pacing 2 ms (default): {paced:.2f} % of one core at {rate} points/s")
-    print(f"no pacing (baseline):       {unpaced:.2f} % of one core  (x{unpaced / paced:.2f})")
+    print(f"bare pty read loop (floor):  {bare:.2f} % of one core")
+    print(
+        f"read pacing 2 ms (default): {paced:.2f} % of one core at {rate} points/s "
+        f"(x{paced / bare:.2f} the bare loop)"
+    )
+    print(f"no pacing:                  {unpaced:.2f} % of one core  (x{unpaced / bare:.2f})")
 
 
 def sqlite_sink(path: Path):
@@ -208,7 +251,7 @@ def trigger_latency(count: int, sink_name: str, sink) -> np.ndarray:
     fired: dict[int, float] = {}
     seen: dict[int, float] = {}
     with PtyEmulator(arm) as port:
-        pipeline = PointPipeline(trigger_sink=sink, parameters=paper_truth())
+        pipeline = PointPipeline(trigger_sink=sink)
         wake = threading.Event()
         sub = pipeline.subscribe(notify=wake.set)
         link = ArmLink(port.path, pipeline)
@@ -298,7 +341,7 @@ def clock_error(seconds: float) -> None:
         assert link.wait_connected(5.0), link.last_error
         time.sleep(3.0)
         sub.drain()
-        sync = link.session.clock_sync
+        sync = link.protocol.measurement.clock_sync
         errors, naive = [], []
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:

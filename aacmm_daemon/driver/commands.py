@@ -115,6 +115,11 @@ class CommandChannel:
     def outstanding(self) -> bool:
         return self._current is not None
 
+    @property
+    def deadline(self) -> float | None:
+        """When the outstanding command's answer is late (a retry or giving up is due)."""
+        return None if self._current is None else self._current.deadline
+
     def send(
         self,
         message: HostMessage,
@@ -180,7 +185,7 @@ class CommandChannel:
     def expire(self, now: float) -> None:
         """Retry an unanswered command with a new SEQ, or give up after its last attempt."""
         pending = self._current
-        if pending is None or now <= pending.deadline:
+        if pending is None or now < pending.deadline:
             return
         if len(pending.sends) < pending.attempts:
             self.retries += 1

@@ -1,21 +1,28 @@
 """Compensation engine: encoder counts to joint angles to probe points with the active set.
 
-The active parameter set travels as one immutable `ActiveModel`; a batch reads that reference
-once, so every point in it is computed wholly with one set even while the API swaps sets.
+The active parameter set travels as one immutable `ActiveModel`, held by one
+`CompensationModel` that the daemon gives to both the link (which reads it once per batch, so
+every point in a batch is computed wholly with one set) and the parameter service (which
+swaps it).
 """
 
 from __future__ import annotations
 
+import logging
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from aacmm_daemon.driver.points import Point, PointBatch
+from aacmm_daemon.driver.temperature import TemperatureMonitor
 from aacmm_daemon.kinematics import ForwardModel, ParameterSet
 from aacmm_daemon.kinematics.probe_axis import AxisModel
 from aacmm_daemon.kinematics.thermal import at_temperatures
 from firmware_protocol.messages import ENCODER_ERROR_MASK, JOINTS
+
+log = logging.getLogger(__name__)
 
 SCALAR_MAX = 12
 """Batches up to this size take the pure-Python path: below it numpy's per-call overhead
@@ -53,6 +60,48 @@ class ActiveModel:
         return ActiveModel(
             self.parameter_set_id, self.parameters, ForwardModel(warm), AxisModel(warm)
         )
+
+
+class CompensationModel:
+    """The one holder of the active parameter set and of the arm's latest temperatures;
+    swapping the compiled model is one reference assignment.
+
+    A set with a thermal block is compiled at the latest readings, once per temperature update
+    (when they moved by TemperatureMonitor's step), never per frame.
+    """
+
+    def __init__(self, parameters: ParameterSet | None = None, parameter_set_id: int = 0) -> None:
+        self._active = ActiveModel.build(
+            parameter_set_id, ParameterSet.nominal() if parameters is None else parameters
+        )
+        self.temperatures = TemperatureMonitor()
+        self.temperatures.set_parameters(self._active.parameters)
+        self._lock = threading.Lock()  # a parameter swap and a temperature update
+
+    @property
+    def active(self) -> ActiveModel:
+        """The active (id, set, forward model): read it once per batch."""
+        return self._active
+
+    @property
+    def parameters(self) -> tuple[int, ParameterSet]:
+        active = self._active
+        return active.parameter_set_id, active.parameters
+
+    def set(self, parameter_set_id: int, parameters: ParameterSet) -> None:
+        """Atomic swap: the next batch is computed wholly with the new set."""
+        model = ActiveModel.build(parameter_set_id, parameters)
+        with self._lock:
+            self.temperatures.set_parameters(parameters)
+            readings = self.temperatures.readings
+            self._active = model if readings is None else model.at_temperatures(readings)
+        log.info("active parameter set is now %d", parameter_set_id)
+
+    def set_temperatures(self, readings: Sequence[float | None], received_at: float) -> None:
+        """New arm temperatures: the compensation follows when they moved (thermal block)."""
+        with self._lock:
+            if self.temperatures.update(readings, received_at):
+                self._active = self._active.at_temperatures(readings)
 
 
 def encoder_error_joints(flags: int) -> list[int]:

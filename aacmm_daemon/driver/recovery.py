@@ -12,7 +12,7 @@ import logging
 import math
 
 from aacmm_daemon.driver.commands import PendingCommand
-from aacmm_daemon.driver.events import LAST_EVENT_ID, RESEND_COUNT, EventLedger
+from aacmm_daemon.driver.events import LAST_EVENT_ID, RESEND_COUNT, BootKey, EventLedger
 from firmware_protocol import NakError, ResendEvents
 
 log = logging.getLogger(__name__)
@@ -24,9 +24,9 @@ RETRY_MAX_S = 4.0
 class EventRecovery:
     """Re-requests of one connection to one boot; the ledger judges what arrives."""
 
-    def __init__(self, ledger: EventLedger, boot_id: int) -> None:
+    def __init__(self, ledger: EventLedger, boot: BootKey) -> None:
         self.ledger = ledger
-        self.boot_id = boot_id
+        self.boot = boot
         self.outstanding: PendingCommand | None = None
         self._first: int | None = None
         self._end = 0
@@ -43,6 +43,11 @@ class EventRecovery:
             self._first = min(self._first, first)
             self._end = max(self._end, end)
         self._due_at = min(self._due_at, now + delay_s)
+
+    @property
+    def due_at(self) -> float:
+        """When the next request is due (infinity when nothing is asked or one is out)."""
+        return math.inf if self.outstanding is not None else self._due_at
 
     def due(self, now: float) -> ResendEvents | None:
         """The request to send now, if one is due (the caller sends it and calls ``sent``)."""
@@ -71,12 +76,10 @@ class EventRecovery:
         self.outstanding = None
         request: ResendEvents = pending.message
         if pending.nak_error == NakError.EVENT_GONE:
-            self.ledger.gone(
-                self.boot_id, request.first_event_id, request.count, self._oldest_replay
-            )
+            self.ledger.gone(self.boot, request.first_event_id, request.count, self._oldest_replay)
         elif not pending.acked:
             log.warning("%s; asking again", pending.describe())
-        wanted = self.ledger.wanted(self.boot_id)
+        wanted = self.ledger.wanted(self.boot)
         if wanted is None:
             self._retry_s = RETRY_S
             return

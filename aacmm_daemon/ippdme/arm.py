@@ -26,15 +26,20 @@ def hit_of(point: Point) -> Hit:
 
 
 class ArmMachine:
+    """The I++ server's view of the arm: the probe library, the live point and the active
+    parameter set's id (a tool change is remembered until the set changes)."""
+
     def __init__(
         self,
         probes: ProbeService,
         pipeline: PointPipeline,
+        active_set_id: Callable[[], int],
         stale_s: float,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self._probes = probes
         self._pipeline = pipeline
+        self._active_set_id = active_set_id
         self._stale_s = stale_s
         self._clock = clock
         self._active: tuple[float, int, Tool | None] | None = None
@@ -44,7 +49,7 @@ class ArmMachine:
 
     def active_tool(self) -> Tool | None:
         cached = self._active
-        now, set_id = self._clock(), self._pipeline.parameters[0]
+        now, set_id = self._clock(), self._active_set_id()
         if cached is not None and now - cached[0] < ACTIVE_TOOL_TTL_S and cached[1] == set_id:
             return cached[2]
         probe = self._probes.active()
@@ -60,7 +65,7 @@ class ArmMachine:
         except (ConflictError, ServiceError, StoreError) as exc:
             raise MachineError(str(exc)) from None
         tool = Tool(probe.name, probe.ball_diameter_mm / 2.0)
-        self._active = (self._clock(), self._pipeline.parameters[0], tool)
+        self._active = (self._clock(), self._active_set_id(), tool)
         return tool
 
     def position(self) -> Hit | None:

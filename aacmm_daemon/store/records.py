@@ -87,6 +87,8 @@ class PointRecord(_Record):
     """Probe direction (unit, tip towards the arm); None for points stored without one."""
     temperatures_c: tuple[float | None, ...] | None = None
     """The arm's sensor temperatures (°C, None: invalid) when the point was taken."""
+    arm_serial: str | None = None
+    """The serial of the arm whose probe event this is: with boot_id it names the boot."""
 
     def __post_init__(self) -> None:
         if self.source not in POINT_SOURCES:
@@ -112,6 +114,9 @@ class PointRecord(_Record):
             "flags": values.integer("flags", self.flags),
             "ijk": None if self.ijk is None else values.vector("ijk", self.ijk, 3),
             "temperatures_c": _temperatures(self.temperatures_c),
+            "arm_serial": None
+            if self.arm_serial is None
+            else values.text("arm_serial", self.arm_serial, empty=True),
         }
         for name, value in checked.items():
             object.__setattr__(self, name, value)

@@ -44,7 +44,7 @@ def test_a_lagging_client_loses_its_oldest_points_never_a_trigger(tmp_path: Path
     with Store(tmp_path / "store.sqlite3") as store:
         capture = CaptureService(store)
         pipeline = PointPipeline(trigger_sink=capture.record_trigger)
-        hub = StreamHub(pipeline, capture, max_points=50)
+        hub = StreamHub(pipeline, max_points=50)
         session = store.create_session("fan-out")
 
         async def scenario() -> tuple[list[dict[str, object]], int, int]:
@@ -62,7 +62,9 @@ def test_a_lagging_client_loses_its_oldest_points_never_a_trigger(tmp_path: Path
                     await asyncio.sleep(0)
                 point = batch(999_000, 1).point(0)
                 pipeline.publish_trigger(TriggerEvent(7, 42, point, False))
-                await asyncio.sleep(0.05)
+                async with asyncio.timeout(30):  # everything reaches the client that reads
+                    while "trigger" not in kept:
+                        await asyncio.sleep(0)
                 keeping_up.close()
                 await reader
                 received = []
@@ -91,7 +93,7 @@ def test_a_point_json_cannot_carry_is_counted_and_the_stream_goes_on(tmp_path: P
     with Store(tmp_path / "store.sqlite3") as store:
         capture = CaptureService(store)
         pipeline = PointPipeline(trigger_sink=capture.record_trigger)
-        hub = StreamHub(pipeline, capture)
+        hub = StreamHub(pipeline)
         overflowed = batch(0, 3, xyz_mm=np.array([[0.0, 0, 0], [np.inf, 0, np.nan], [1, 1, 1]]))
 
         async def scenario() -> list[int]:

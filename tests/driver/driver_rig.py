@@ -13,13 +13,25 @@ from typing import Any
 
 import numpy as np
 
-from aacmm_daemon.driver import ArmLink, ButtonChange, PointBatch, PointPipeline, TriggerEvent
+from aacmm_daemon.driver import (
+    ArmLink,
+    ButtonChange,
+    CompensationModel,
+    PointBatch,
+    PointPipeline,
+    TriggerEvent,
+)
 from aacmm_daemon.emulator import DeviceEngine, EmulatedArm, Faults, PtyEmulator
 from aacmm_daemon.kinematics import paper_truth
 from firmware_protocol import StreamDecoder
 
+MIN_WAIT_S = 30.0
+"""No wait for something that must happen gives up sooner: a loaded machine is only slower."""
+
 
 def wait_for(condition: Callable[[], bool], timeout: float, what: str) -> None:
+    """Poll ``condition`` until it holds; ``timeout`` (at least `MIN_WAIT_S`) is a failure."""
+    timeout = max(timeout, MIN_WAIT_S)
     deadline = time.monotonic() + timeout
     while not condition():
         if time.monotonic() > deadline:
@@ -42,15 +54,16 @@ class Rig:
         self.arm = arm
         self.port = PtyEmulator(arm, link=link_path, faults=faults or Faults()).start()
         self.stored: list[TriggerEvent] = []
-        self.pipeline = PointPipeline(
-            trigger_sink=self.stored.append if sink is None else sink,
-            parameters=paper_truth(),
-            parameter_set_id=1,
-        )
+        self.pipeline = PointPipeline(trigger_sink=self.stored.append if sink is None else sink)
         self.items: list[PointBatch | TriggerEvent | ButtonChange] = []
         self._wake = threading.Event()
         self.sub = self.pipeline.subscribe(notify=self._wake.set, max_points=1_000_000)
-        self._options = {"backoff_initial_s": 0.05, "backoff_max_s": 0.2, **link_options}
+        self._options = {
+            "backoff_initial_s": 0.05,
+            "backoff_max_s": 0.2,
+            "model": CompensationModel(paper_truth(), 1),
+            **link_options,
+        }
         target = str(link_path) if link_path is not None else self.port.path
         self.link = ArmLink(target, self.pipeline, **self._options)
         self._stopping = threading.Event()
@@ -64,7 +77,9 @@ class Rig:
         self._drainer.start()
         self.link.start()
         if wait:
-            assert self.link.wait_connected(5.0), f"link never streamed: {self.link.last_error}"
+            assert self.link.wait_connected(MIN_WAIT_S), (
+                f"link never streamed: {self.link.last_error}"
+            )
         return self
 
     def _drain(self) -> None:

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from driver_rig import EngineServer, wait_for
 
-from aacmm_daemon.driver import ArmLink, ButtonChange, LinkState, PointPipeline
-from aacmm_daemon.emulator import EmulatedArm, Faults
+from aacmm_daemon.driver import ArmLink, ButtonChange, CompensationModel, LinkState, PointPipeline
+from aacmm_daemon.emulator import EmulatedArm, Faults, PtyEmulator
 from aacmm_daemon.kinematics import ParameterSet, paper_truth, probe_points
 
 CPR = 1 << 24
@@ -58,9 +58,10 @@ def test_parameter_swap_mid_stream_is_atomic_and_labelled(rig) -> None:
     sets = {1: paper_truth(), 2: ParameterSet.nominal()}
     wait_for(lambda: r.points_since(0) >= 50, 5.0, "first points")
     for k in range(60):
-        r.pipeline.set_parameters(2 - k % 2, sets[2 - k % 2])
-        time.sleep(0.005)
-    r.pipeline.set_parameters(2, sets[2])
+        r.link.model.set(2 - k % 2, sets[2 - k % 2])
+        seen = r.points_since(0)
+        wait_for(lambda seen=seen: r.points_since(seen) > 0, 30.0, "a batch between swaps")
+    r.link.model.set(2, sets[2])
     seen = r.points_since(0)
     wait_for(lambda: r.points_since(seen) >= 50, 5.0, "points after the swaps")
     batches = r.batches()
@@ -79,7 +80,8 @@ def test_a_trigger_uses_the_latched_counts_not_the_next_sample(rig) -> None:
     wall = time.time() - time.monotonic()
     fired = []
     for _ in range(6):
-        time.sleep(0.08)
+        seen = r.points_since(0)  # the arm moves on between triggers: 40 samples, 40 ms
+        wait_for(lambda seen=seen: r.points_since(seen) >= 40, 30.0, "the arm to move on")
         instant = arm.now()
         fired.append((arm.trigger(at=instant), instant))
     wait_for(lambda: len(r.stored) == 6, 5.0, "six triggers stored")
@@ -128,13 +130,15 @@ def test_protocol_major_mismatch_is_refused(
 def test_clock_sync_follows_the_emulators_clock_across_the_32_bit_wrap(rig) -> None:
     arm = EmulatedArm(seed=7, clock_drift_ppm=60.0, clock_offset_ticks=2**32 - 1_500_000)
     r = rig(arm)
-    time.sleep(2.5)
-    sync = r.link.session.clock_sync
-    errors = []
-    for _ in range(20):
-        t = time.monotonic()
-        errors.append(sync.host_time_one(arm.device_ticks(t)) - t)
-        time.sleep(0.01)
+    sync = r.link.protocol.measurement.clock_sync
+
+    def spanned() -> bool:  # the round trips the fit keeps span 2.5 s, across the wrap
+        pairs = list(sync._pairs)
+        return len(pairs) > 2 and pairs[-1][0] - pairs[0][0] >= 2.5 and sync.last_clock > 2**32
+
+    wait_for(spanned, 30.0, "round trips over 2.5 s")
+    now = time.monotonic()
+    errors = [sync.host_time_one(arm.device_ticks(t)) - t for t in now - 0.01 * np.arange(20)]
     # The device read its clock somewhere within each round trip, and how the delay splits
     # between the two ways cannot be seen from the host: on a loaded machine the typical
     # round trip, not a fixed figure, bounds what can be asked.
@@ -218,7 +222,7 @@ def test_stop_sends_stop_stream_and_a_stopped_pipeline_sees_nothing_more(rig) ->
     assert r.link.state is LinkState.DISCONNECTED
     wait_for(lambda: not r.port.engine.streaming, 2.0, "the arm to stop streaming")
     count = r.link.stats().points_computed
-    time.sleep(0.1)
+    assert r.link.reader_thread is not None and not r.link.reader_thread.is_alive()
     assert r.link.stats().points_computed == count
 
 
@@ -249,9 +253,10 @@ def test_a_missing_device_is_reported_not_raised() -> None:
 
 def test_a_socket_url_streams_like_a_serial_port() -> None:
     arm = EmulatedArm(seed=13, initial_pose=[1, 2, 3, 4, 5, 6])
-    pipeline = PointPipeline(parameters=paper_truth(), parameter_set_id=1)
+    pipeline = PointPipeline()
+    truth = CompensationModel(paper_truth(), 1)
     with EngineServer(arm) as server:
-        link = ArmLink(f"socket://127.0.0.1:{server.port}", pipeline)
+        link = ArmLink(f"socket://127.0.0.1:{server.port}", pipeline, model=truth)
         link.start()
         try:
             assert link.wait_connected(5.0), link.last_error
@@ -283,7 +288,7 @@ def test_events_gone_from_the_arms_ring_are_counted_lost(
     assert fired == [1, 2, 3, 4, 5, 6]
     with caplog.at_level(logging.ERROR, logger="aacmm_daemon.driver"):
         # A restarted daemon whose store already holds event 1 of this boot.
-        r = rig(arm, delivered_events={arm.boot_id: 1})
+        r = rig(arm, delivered_events={(arm.serial, arm.boot_id): 1})
         wait_for(lambda: r.link.stats().triggers_lost == 3, 5.0, "events 2-4 counted lost")
         wait_for(lambda: len(r.stored) == 2, 5.0, "the held events delivered")
     assert sorted(e.event_id for e in r.stored) == [5, 6]
@@ -315,7 +320,7 @@ def test_a_restarted_host_owns_what_fired_after_first_contact_and_nothing_before
     r.link.stop()
     assert [arm.trigger() for _ in range(3)] == [3, 4, 5]  # fired while the host was down
     boot_id, t0, _ = contacts[0]
-    r.link = ArmLink(r.port.path, r.pipeline, delivered_events={boot_id: (t0, None)})
+    r.link = ArmLink(r.port.path, r.pipeline, delivered_events={(arm.serial, boot_id): (t0, None)})
     r.link.start()
     wait_for(lambda: len(r.stored) == 3, 5.0, "the triggers fired while the host was down")
     assert [e.event_id for e in r.stored] == [3, 4, 5]
@@ -333,3 +338,27 @@ def test_a_failing_contact_record_is_reported_and_the_link_streams_on(rig) -> No
     assert "could not record first contact" in (r.link.last_error or "")
     arm.trigger()
     wait_for(lambda: len(r.stored) == 1, 5.0, "a trigger owned all the same")
+
+
+def test_a_compatible_arm_replacing_an_incompatible_one_is_identified_again(rig, tmp_path) -> None:
+    """F2: after a protocol 2.0 arm, a 1.x arm plugged into the same port is identified
+    within the (short) re-identify period and streams; the 2.0 arm only ever got IDENTIFY."""
+    assert ArmLink("/dev/null", PointPipeline()).incompatible_backoff_s <= 1.0
+    old = EmulatedArm(seed=13, protocol_version=(2, 0))
+    r = rig(old, start=False, link_path=tmp_path / "arm")
+    r.start(wait=False)
+    wait_for(lambda: r.link.state is LinkState.INCOMPATIBLE, 30.0, "the 2.0 arm refused")
+    wait_for(
+        lambda: r.link.stats().state_transitions.get("handshake->incompatible", 0) >= 2,
+        30.0,
+        "the 2.0 arm identified again",
+    )
+    assert r.port.stats().samples_sent == 0
+    r.port.stop()
+    new = EmulatedArm(seed=14)
+    r.port = PtyEmulator(new, link=tmp_path / "arm").start()
+    assert r.link.wait_connected(30.0), r.link.last_error
+    stats = r.link.stats()
+    assert (stats.serial, stats.protocol_version) == (new.serial, "1.1")
+    seen = r.points_since(0)
+    wait_for(lambda: r.points_since(seen) >= 20, 30.0, "points from the new arm")

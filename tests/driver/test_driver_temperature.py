@@ -55,13 +55,13 @@ def test_compensation_follows_the_arms_temperature(rig) -> None:
     arm = EmulatedArm(truth, seed=41, temperature=TemperatureProfile.parse("27"))
     arm.set_pose(POSE)
     r = rig(arm, start=False)
-    r.pipeline.temperatures.configure(
+    r.link.model.temperatures.configure(
         max_drift_k=None, max_rate_k_per_min=None, refuse_triggers=False, interval_ms=100
     )
-    r.pipeline.set_parameters(1, truth)
+    r.link.model.set(1, truth)
     r.start()
-    wait_for(lambda: r.pipeline.temperatures.readings is not None, 10.0, "a TEMPERATURE")
-    assert r.pipeline.temperatures.readings == (27.0,) * 6
+    wait_for(lambda: r.link.model.temperatures.readings is not None, 10.0, "a TEMPERATURE")
+    assert r.link.model.temperatures.readings == (27.0,) * 6
     seen = sum(len(b) for b in r.batches())
     wait_for(lambda: r.points_since(seen) > 0, 5.0, "points after the temperature")
     last = r.batches()[-1]
@@ -75,13 +75,13 @@ def test_triggers_are_refused_while_the_arm_is_off_its_calibration_temperature(r
     arm = EmulatedArm(truth, seed=42, temperature=TemperatureProfile.parse("26"))
     arm.set_pose(POSE)
     r = rig(arm, start=False)
-    r.pipeline.temperatures.configure(
+    r.link.model.temperatures.configure(
         max_drift_k=3.0, max_rate_k_per_min=None, refuse_triggers=True, interval_ms=100
     )
-    r.pipeline.set_parameters(1, truth)
+    r.link.model.set(1, truth)
     r.start()
-    wait_for(lambda: r.pipeline.temperatures.readings is not None, 10.0, "a TEMPERATURE")
+    wait_for(lambda: r.link.model.temperatures.readings is not None, 10.0, "a TEMPERATURE")
     arm.trigger()
     wait_for(lambda: r.link.stats().triggers_rejected == 1, 5.0, "the refused trigger")
     assert r.triggers() == []
-    assert "since its calibration" in (r.pipeline.temperatures.state().refusal or "")
+    assert "since its calibration" in (r.link.model.temperatures.state().refusal or "")

@@ -51,6 +51,16 @@ class LivePoint(PointFields):
     )
 
 
+class LatestPoint(LivePoint):
+    """The newest live point, and whether it still shows where the arm is."""
+
+    stale: bool = Field(
+        description="true when the arm is not streaming or no frame has arrived for 0.5 s: "
+        "the point may no longer be where the probe is"
+    )
+    age_ms: float = Field(description="milliseconds since the point's frame was received")
+
+
 class CapturedPoint(PointFields):
     """A point stored in a session."""
 
@@ -67,6 +77,11 @@ class CapturedPoint(PointFields):
     )
     event_id: int | None = Field(description="the probe event id (trigger points)")
     boot_id: int | None = Field(description="the arm's boot id when the event was latched")
+    arm_serial: str | None = Field(
+        default=None,
+        description="serial number of the arm that latched the event (trigger points); with "
+        "boot_id it names the arm's boot",
+    )
     reference_mm: Vector3 | None = Field(
         description="[x, y, z] in mm from a reference instrument; null when none was given"
     )
@@ -99,6 +114,7 @@ class TriggerMessage(PointFields):
     type: Literal["trigger"] = "trigger"
     event_id: int
     boot_id: int
+    serial: str = Field(description="serial number of the arm that latched the event")
     replayed: bool = Field(description="re-sent by the arm after a reconnect")
     session_id: int | None = Field(description="the open session that stored it, if any")
     point_id: int | None = Field(description="the stored point's id, if stored")
