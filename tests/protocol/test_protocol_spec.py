@@ -26,7 +26,7 @@ def test_catalogue_matches_payload_lengths() -> None:
 @pytest.mark.parametrize("message_type", list(MessageType), ids=lambda t: t.name)
 def test_each_message_section_sums_to_its_length(message_type: MessageType) -> None:
     heading = f"### 0x{int(message_type):02X} {message_type.name} "
-    section = SPEC.split(heading, 1)[1].split("\n### ", 1)[0].split("\n## ", 1)[0]
+    section = re.split(r"\n#{2,4} ", SPEC.split(heading, 1)[1], maxsplit=1)[0]
     assert f"LEN {PAYLOAD_LENGTH[message_type]})" in section.splitlines()[0]
     rows = re.findall(r"^\| (\d+) \| (\d+) \| [\w\[\]0-9]+ \| \w+ \|", section, re.M)
     offset = 0
