@@ -114,6 +114,9 @@ class Daemon:
             api_token=token,
             cors_origins=tuple(settings.cors_origins),
             max_body_bytes=settings.max_body_bytes,
+            listen_host=settings.host,
+            allowed_hosts=tuple(settings.allowed_hosts),
+            allowed_origins=tuple(settings.allowed_origins),
         )
         self._emulator = emulator
         self._loop: asyncio.AbstractEventLoop | None = None

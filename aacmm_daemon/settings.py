@@ -46,6 +46,9 @@ ENV_NESTED_DELIMITER = "__"
 MIN_TOKEN_CHARS = 16
 
 _ORIGIN = re.compile(r"\*|https?://[^/\s]+")
+_HOST = re.compile(
+    r"\*|([A-Za-z0-9_-]+\.)*[A-Za-z0-9_-]+\.?(:\d{1,5})?|\[[0-9A-Fa-f:.]+\](:\d{1,5})?"
+)
 
 T = TypeVar("T", int, float)
 
@@ -153,6 +156,20 @@ class Settings(BaseSettings):
     """Directory of the SQLite store."""
     cors_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
     """Browser origins allowed to call the API (scheme://host[:port], or *)."""
+    allowed_hosts: Annotated[list[str], NoDecode] = Field(default_factory=list)
+    """Host names (name or name:port, or *) the API answers to besides localhost, 127.0.0.1,
+    [::1], the listen address and the address a client connected to; others get 421."""
+    allowed_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
+    """Browser origins allowed to write and open streams besides the daemon's own and
+    cors_origins (scheme://host[:port], or *); others get 403."""
+    max_connections: Annotated[int, AfterValidator(_within(8, 1 << 20))] = 1024
+    """Open HTTP/WebSocket connections at most; lowered to fit the file-descriptor limit."""
+    max_connections_per_client: Annotated[int, AfterValidator(_within(1, 1 << 20))] = 256
+    """Open connections at most from one client address."""
+    header_timeout_s: Annotated[float, AfterValidator(_within(0.1, 3600.0))] = 10.0
+    """A new connection that has not sent a complete request head in this time is closed."""
+    keepalive_timeout_s: Annotated[float, AfterValidator(_within(0.1, 3600.0))] = 5.0
+    """An idle keep-alive connection is closed after this time, seconds."""
     max_body_bytes: PositiveInt = 1 << 20
     """Largest accepted HTTP request body, bytes."""
     nominal_parameters: FilePath | None = None
@@ -221,12 +238,23 @@ class Settings(BaseSettings):
             )
         return value
 
-    @field_validator("cors_origins", mode="before")
+    @field_validator("cors_origins", "allowed_origins", "allowed_hosts", mode="before")
     @classmethod
     def _origins_from_text(cls, value: object) -> object:
         return _list_from_text(value)
 
-    @field_validator("cors_origins")
+    @field_validator("allowed_hosts")
+    @classmethod
+    def _hosts(cls, value: list[str]) -> list[str]:
+        for host in value:
+            if not _HOST.fullmatch(host):
+                raise ValueError(
+                    f"{host!r} is not a host name: write name or name:port (an IPv6 address in "
+                    "brackets), e.g. cmm-pc.local or 192.168.10.5:8780, or *"
+                )
+        return value
+
+    @field_validator("cors_origins", "allowed_origins")
     @classmethod
     def _origins(cls, value: list[str]) -> list[str]:
         for origin in value:

@@ -15,6 +15,7 @@ from starlette.middleware.cors import CORSMiddleware
 
 from aacmm_daemon import __version__
 from aacmm_daemon.api import problems
+from aacmm_daemon.api.browser_guard import BrowserGuard, OriginPolicy
 from aacmm_daemon.api.context import AppContext
 from aacmm_daemon.api.metrics import StatsSource, build_registry
 from aacmm_daemon.api.models.points import STREAM_MESSAGES
@@ -166,8 +167,9 @@ def create_app(context: AppContext) -> FastAPI:
         app.include_router(router)
     token = context.security.api_token
     app.openapi = lambda: _openapi(app, token is not None)  # type: ignore[method-assign]
-    # Outermost last: CORS answers preflights and decorates every response, auth runs before
-    # the body is read, the crash guard sits outside the body check and the routes.
+    # Outermost last: the browser guard refuses foreign hosts and origins first, CORS answers
+    # preflights and decorates every response, auth runs before the body is read, the crash
+    # guard sits outside the body check and the routes.
     app.add_middleware(RequestBodies, max_bytes=context.security.max_body_bytes)
     app.add_middleware(problems.CrashGuard)
     if token is not None:
@@ -179,4 +181,13 @@ def create_app(context: AppContext) -> FastAPI:
             allow_methods=["GET", "POST", "PATCH", "DELETE"],
             allow_headers=["Authorization", "Content-Type"],
         )
+    policy = context.security
+    app.add_middleware(
+        BrowserGuard,
+        policy=OriginPolicy.build(
+            policy.listen_host,
+            policy.allowed_hosts,
+            (*policy.cors_origins, *policy.allowed_origins),
+        ),
+    )
     return app

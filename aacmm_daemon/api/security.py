@@ -25,9 +25,14 @@ REALM = 'Bearer realm="aacmm-daemon"'
 
 @dataclass(frozen=True)
 class SecurityPolicy:
+    """The daemon's write and browser rules (see `browser_guard` for hosts and origins)."""
+
     api_token: str | None = None
     cors_origins: tuple[str, ...] = ()
     max_body_bytes: int = DEFAULT_MAX_BODY_BYTES
+    listen_host: str = "127.0.0.1"
+    allowed_hosts: tuple[str, ...] = ()
+    allowed_origins: tuple[str, ...] = ()
 
 
 def _digest(token: str) -> bytes:
