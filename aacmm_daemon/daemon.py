@@ -29,6 +29,12 @@ import uvicorn
 
 from aacmm_daemon import notification
 from aacmm_daemon.api import AppContext, SecurityPolicy, create_app, is_loopback_host
+from aacmm_daemon.api.connections import (
+    ConnectionGate,
+    descriptor_budget,
+    exception_handler,
+    guarded_protocols,
+)
 from aacmm_daemon.config import Settings
 from aacmm_daemon.driver import ArmLink, PointPipeline
 from aacmm_daemon.emulator.options import EmulatorSetup
@@ -175,12 +181,29 @@ class Daemon:
                 emulator=None if self._emulator is None else self._emulator.arm,
                 security=self.security,
             )
+            self._context.connections = self._connection_gate()
             watchdog = notification.Watchdog(self._healthy)
             stack.callback(watchdog.stop)
             asyncio.run(self._serve(sock, watchdog))
             log.info("stopping: closing the arm link and the store")
         log.info("stopped")
         return 0
+
+    def _connection_gate(self) -> ConnectionGate:
+        settings = self.settings
+        limit = descriptor_budget(settings.max_connections)
+        if limit < settings.max_connections:
+            log.warning(
+                "max_connections lowered from %d to %d to fit the file-descriptor limit "
+                "(raise LimitNOFILE= in the unit for more)",
+                settings.max_connections,
+                limit,
+            )
+        return ConnectionGate(
+            max_connections=limit,
+            max_per_client=min(limit, settings.max_connections_per_client),
+            header_timeout_s=settings.header_timeout_s,
+        )
 
     def _arm_url(self, stack: contextlib.ExitStack) -> tuple[str, int]:
         """The serial URL to open (the emulator's pty symlink in emulator mode) and the rate."""
@@ -215,9 +238,18 @@ class Daemon:
             lifespan="on",
             timeout_graceful_shutdown=GRACEFUL_SHUTDOWN_S,
             ws_max_size=WS_MAX_MESSAGE_BYTES,
+            timeout_keep_alive=self.settings.keepalive_timeout_s,  # type: ignore[arg-type]
+            proxy_headers=False,  # no proxy in front: X-Forwarded-For would be a local lie
+        )
+        config.load()
+        gate = self._context.connections
+        assert gate is not None
+        config.http_protocol_class, config.ws_protocol_class = guarded_protocols(
+            gate, config.http_protocol_class, config.ws_protocol_class
         )
         self._server = server = _Server(config)
         self._loop = asyncio.get_running_loop()
+        self._loop.set_exception_handler(exception_handler(gate))
         self._install_signal_handlers()
         if self._stop_requested.is_set():
             return

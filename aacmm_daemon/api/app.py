@@ -64,6 +64,7 @@ def _pipeline_stats(context: AppContext) -> dict[str, Any]:
 
 def _metric_sources(context: AppContext) -> Mapping[str, StatsSource]:
     return {
+        "http": lambda: {} if context.connections is None else context.connections.stats(),
         "link": lambda: context.link.stats().to_dict(),
         "pipeline": lambda: _pipeline_stats(context),
         "store": context.store.stats,

@@ -18,6 +18,7 @@ from aacmm_daemon.services import (
 from aacmm_daemon.store import Store
 
 if TYPE_CHECKING:
+    from aacmm_daemon.api.connections import ConnectionGate
     from aacmm_daemon.driver import ArmLink, PointPipeline
     from aacmm_daemon.emulator import EmulatedArm
 
@@ -36,6 +37,8 @@ class AppContext:
     emulator: EmulatedArm | None = None
     security: SecurityPolicy = field(default_factory=SecurityPolicy)
     started: float = field(default_factory=time.time)
+    connections: ConnectionGate | None = None
+    """The HTTP server's connection gate, set by the daemon before it serves."""
     streams: StreamHub = field(init=False)
     probes: ProbeService = field(init=False)
     verifications: VerificationService = field(init=False)

@@ -58,6 +58,10 @@ COUNTERS = frozenset(
         "triggers_without_session",
         "trigger_failures",
         "manual_points",
+        "refused_connections",
+        "evicted_connections",
+        "header_timeouts",
+        "descriptor_errors",
     }
 )
 
