@@ -62,6 +62,7 @@ COUNTERS = frozenset(
         "evicted_connections",
         "header_timeouts",
         "descriptor_errors",
+        "disk_full_errors",
     }
 )
 

@@ -35,6 +35,7 @@ from aacmm_daemon.store import (
     MissingRecordError,
     StoreClosedError,
     StoreError,
+    StoreFullError,
 )
 from aacmm_daemon.verification import VerificationError
 
@@ -124,6 +125,7 @@ _MAPPED: tuple[tuple[type[Exception], int, str], ...] = (
     (ConflictError, 409, "conflict"),
     (NoLivePointError, 503, "no-live-point"),
     (StoreClosedError, 503, "shutting-down"),
+    (StoreFullError, 507, "insufficient-storage"),
     (CalibrationError, 422, "calibration-input"),
     (VerificationError, 422, "verification-input"),
     (InverseKinematicsError, 422, "unreachable"),

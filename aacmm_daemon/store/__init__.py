@@ -6,6 +6,7 @@ from aacmm_daemon.store.errors import (
     MissingRecordError,
     StoreClosedError,
     StoreError,
+    StoreFullError,
 )
 from aacmm_daemon.store.records import (
     POINT_SOURCES,
@@ -34,6 +35,7 @@ __all__ = [
     "Store",
     "StoreClosedError",
     "StoreError",
+    "StoreFullError",
     "StoredPoint",
     "VerificationRecord",
 ]

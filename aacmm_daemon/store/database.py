@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Concatenate, ParamSpec, TypeVar
 
-from aacmm_daemon.store.errors import ConflictError, StoreClosedError, StoreError
+from aacmm_daemon.store import health
+from aacmm_daemon.store.errors import ConflictError, StoreClosedError, StoreError, StoreFullError
 from aacmm_daemon.store.migrations import Migration, migrate
 
 P = ParamSpec("P")
@@ -38,6 +39,9 @@ class DatabaseStats:
     failed_jobs: int
     queue_depth: int
     last_commit_ms: float
+    full: bool
+    """The last write failed because the disk (or size limit) is full; cleared by a commit."""
+    full_errors: int
 
 
 @dataclass
@@ -56,6 +60,8 @@ def translate(exc: Exception) -> Exception:
     """Turn sqlite3 errors into store errors; the caller's own exceptions pass unchanged."""
     if isinstance(exc, sqlite3.IntegrityError):
         return ConflictError(f"the database refused the write: {exc}")
+    if health.is_full(exc):
+        return StoreFullError(f"the disk holding the database is full, nothing was saved: {exc}")
     if isinstance(exc, sqlite3.Error):
         return StoreError(f"database error: {exc}")
     return exc
@@ -71,8 +77,12 @@ class Database:
         *,
         busy_timeout_ms: int = 5000,
         batch_limit: int = BATCH_LIMIT,
+        application_id: int | None = None,
     ) -> None:
         self.path = Path(path)
+        self._application_id = application_id
+        self._full = False
+        self._full_errors = 0
         self._migrations = tuple(migrations)
         self._busy_timeout_ms = busy_timeout_ms
         self._batch_limit = batch_limit
@@ -119,6 +129,8 @@ class Database:
             failed_jobs=self._failed,
             queue_depth=self._queue.qsize(),
             last_commit_ms=self._last_commit_ms,
+            full=self._full,
+            full_errors=self._full_errors,
         )
 
     def close(self) -> None:
@@ -138,7 +150,12 @@ class Database:
         return job.future.result()
 
     def _connect(self) -> sqlite3.Connection:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        """Open the file after checking it is (or will be) a writable store of ours."""
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise StoreError(f"cannot create {self.path.parent}: {exc.strerror or exc}") from None
+        health.check_file(self.path)
         conn = sqlite3.connect(
             self.path,
             isolation_level=None,
@@ -146,6 +163,12 @@ class Database:
             timeout=self._busy_timeout_ms / 1000,
         )
         conn.row_factory = sqlite3.Row
+        try:
+            health.check_owner(conn, self.path, self._application_id)
+            health.check_writable(conn, self.path, self._application_id)
+        except BaseException:
+            conn.close()
+            raise
         mode = conn.execute("PRAGMA journal_mode = WAL").fetchone()[0]
         if str(mode).lower() != "wal":
             conn.close()
@@ -216,15 +239,23 @@ class Database:
         except sqlite3.Error as exc:
             if conn.in_transaction:
                 conn.execute("ROLLBACK")
-            error = StoreError(f"the transaction could not be committed, nothing was saved: {exc}")
+            error: StoreError = StoreError(
+                f"the transaction could not be committed, nothing was saved: {exc}"
+            )
+            if health.is_full(exc):
+                error = StoreFullError(f"the disk holding the database is full: {exc}")
+                self._note_full()
             self._failed += len(batch)
             for job in batch:
                 job.future.set_exception(error)
             return
         if writing:
+            self._full = False
             self._commits += 1
             self._last_commit_ms = commit_ms
         for job, value, error in outcomes:
+            if isinstance(error, StoreFullError):
+                self._note_full()
             if error is not None:
                 self._failed += 1
                 job.future.set_exception(error)
@@ -246,6 +277,10 @@ class Database:
             return job, None, translate(exc)
         conn.execute("RELEASE job")
         return job, value, None
+
+    def _note_full(self) -> None:
+        self._full = True
+        self._full_errors += 1
 
     def _fail_pending(self) -> None:
         while True:

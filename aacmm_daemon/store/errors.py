@@ -21,3 +21,7 @@ class MissingRecordError(StoreError):
 
 class ConflictError(StoreError):
     """The write is well formed but contradicts what is stored (a closed session, a duplicate)."""
+
+
+class StoreFullError(StoreError):
+    """The disk (or the database's size limit) is full; nothing of the request was saved."""

@@ -20,6 +20,7 @@ from aacmm_daemon.store import boots, parameter_sets, probes, results, sessions,
 from aacmm_daemon.store.boots import BootRecord
 from aacmm_daemon.store.database import Database
 from aacmm_daemon.store.errors import InvalidRecordError
+from aacmm_daemon.store.health import APPLICATION_ID
 from aacmm_daemon.store.migrations import MIGRATIONS
 from aacmm_daemon.store.records import (
     Activation,
@@ -44,7 +45,12 @@ class Store:
         busy_timeout_ms: int = 5000,
     ) -> None:
         self._clock = clock
-        self._db = Database(Path(path), MIGRATIONS, busy_timeout_ms=busy_timeout_ms)
+        self._db = Database(
+            Path(path),
+            MIGRATIONS,
+            busy_timeout_ms=busy_timeout_ms,
+            application_id=APPLICATION_ID,
+        )
         self._counts_lock = threading.Lock()
         try:
             self._points = self._db.read(sessions.count_points)
@@ -94,7 +100,15 @@ class Store:
             "sessions": session_count,
             "last_commit_ms": db.last_commit_ms,
             "schema_version": self.schema_version,
+            "full": int(db.full),
+            "disk_full_errors": db.full_errors,
         }
+
+    def state(self) -> str:
+        """'ok', 'full' (the last write found the disk full) or 'closed'; from memory."""
+        if self.closed:
+            return "closed"
+        return "full" if self._db.stats().full else "ok"
 
     def _count(self, *, points: int = 0, session_count: int = 0) -> None:
         with self._counts_lock:

@@ -21,8 +21,12 @@ router = APIRouter(tags=["health"])
 
 @router.get("/healthz", response_model=Health)
 async def healthz(context: Context) -> object:
-    """The API is up (200 even while the arm is unplugged: see `connected`)."""
+    """The API is up (200 even while the arm is unplugged: see `connected`, or the store
+    cannot write: see `store`)."""
+    store = context.store.state()
     return {
+        "status": "ok" if store == "ok" else "degraded",
+        "store": store,
         "version": __version__,
         "connected": context.link.stats().connected,
         "reader_alive": context.reader_alive(),
