@@ -67,9 +67,6 @@ class ParameterService:
             self._pipeline.set_parameters(record.id, self._parse(record))
             return record
 
-    def history(self) -> list[ParameterRecord]:
-        return self._store.parameter_sets()
-
     def record(self, parameter_set_id: int) -> ParameterRecord:
         record = self._store.parameter_set(parameter_set_id)
         if record is None:

@@ -19,9 +19,10 @@ from aacmm_daemon.store.records import (
     StoredPoint,
     VerificationRecord,
 )
-from aacmm_daemon.store.store import Store
+from aacmm_daemon.store.store import MAX_ARTEFACT_BYTES, Store
 
 __all__ = [
+    "MAX_ARTEFACT_BYTES",
     "POINT_SOURCES",
     "Activation",
     "CalibrationRecord",

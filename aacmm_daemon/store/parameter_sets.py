@@ -76,8 +76,12 @@ def get_parameter_set(conn: sqlite3.Connection, parameter_set_id: int) -> Parame
     return _record(rows.fetchone())
 
 
-def list_parameter_sets(conn: sqlite3.Connection) -> list[ParameterRecord]:
-    rows = conn.execute(f"SELECT {_COLUMNS} FROM parameter_sets ORDER BY id")
+def list_parameter_sets(
+    conn: sqlite3.Connection, after: int = 0, limit: int = -1
+) -> list[ParameterRecord]:
+    rows = conn.execute(
+        f"SELECT {_COLUMNS} FROM parameter_sets WHERE id > ? ORDER BY id LIMIT ?", (after, limit)
+    )
     return [_record(row) for row in rows]  # type: ignore[misc]
 
 

@@ -60,8 +60,11 @@ def get_probe(conn: sqlite3.Connection, name: str) -> Probe | None:
     return _probe(conn.execute(f"SELECT {_COLUMNS} FROM probes WHERE name = ?", (name,)).fetchone())
 
 
-def list_probes(conn: sqlite3.Connection) -> list[Probe]:
-    return [_probe(row) for row in conn.execute(f"SELECT {_COLUMNS} FROM probes ORDER BY name")]  # type: ignore[misc]
+def list_probes(conn: sqlite3.Connection, after: str = "", limit: int = -1) -> list[Probe]:
+    rows = conn.execute(
+        f"SELECT {_COLUMNS} FROM probes WHERE name > ? ORDER BY name LIMIT ?", (after, limit)
+    )
+    return [_probe(row) for row in rows]  # type: ignore[misc]
 
 
 def set_active_probe(conn: sqlite3.Connection, name: str) -> Probe | None:

@@ -82,9 +82,13 @@ def get_calibration(conn: sqlite3.Connection, calibration_id: int) -> Calibratio
     return None if row is None else _calibration(conn, row)
 
 
-def list_calibrations(conn: sqlite3.Connection) -> list[CalibrationRecord]:
+def list_calibrations(
+    conn: sqlite3.Connection, after: int = 0, limit: int = -1
+) -> list[CalibrationRecord]:
     rows = conn.execute(
-        "SELECT id, report, created, parameter_set_id FROM calibrations ORDER BY id"
+        "SELECT id, report, created, parameter_set_id FROM calibrations WHERE id > ? "
+        "ORDER BY id LIMIT ?",
+        (after, limit),
     )
     return [_calibration(conn, row) for row in rows.fetchall()]
 

@@ -81,8 +81,11 @@ def get_session(conn: sqlite3.Connection, session_id: int) -> Session | None:
     return _session(row.fetchone())
 
 
-def list_sessions(conn: sqlite3.Connection) -> list[Session]:
-    rows = conn.execute(f"SELECT {_SESSION_COLUMNS} FROM sessions ORDER BY id")
+def list_sessions(conn: sqlite3.Connection, after: int = 0, limit: int = -1) -> list[Session]:
+    """Sessions with an id above `after`, oldest first, at most `limit` (-1: all)."""
+    rows = conn.execute(
+        f"SELECT {_SESSION_COLUMNS} FROM sessions WHERE id > ? ORDER BY id LIMIT ?", (after, limit)
+    )
     return [_session(row) for row in rows]  # type: ignore[misc]
 
 
@@ -181,11 +184,14 @@ def add_points(
     return stored, new
 
 
-def list_points(conn: sqlite3.Connection, session_id: int) -> list[StoredPoint] | None:
+def list_points(
+    conn: sqlite3.Connection, session_id: int, after: int = 0, limit: int = -1
+) -> list[StoredPoint] | None:
     if conn.execute("SELECT 1 FROM sessions WHERE id = ?", (session_id,)).fetchone() is None:
         return None
     rows = conn.execute(
-        f"SELECT {_POINT_COLUMNS} FROM points WHERE session_id = ? ORDER BY id", (session_id,)
+        f"SELECT {_POINT_COLUMNS} FROM points WHERE session_id = ? AND id > ? ORDER BY id LIMIT ?",
+        (session_id, after, limit),
     )
     return [_point(row) for row in rows]
 

@@ -33,6 +33,9 @@ from aacmm_daemon.store.records import (
     VerificationRecord,
 )
 
+MAX_ARTEFACT_BYTES = 16 * 1024
+"""An artefact is a few dimensions in mm; every session list carries it, so it stays small."""
+
 
 class Store:
     """SQLite persistence owned by one thread; see the module docstring for the guarantees."""
@@ -126,6 +129,11 @@ class Store:
             if artefact is None
             else values.dump_json("artefact", values.mapping("artefact", artefact))
         )
+        if artefact_json is not None and len(artefact_json.encode()) > MAX_ARTEFACT_BYTES:
+            raise InvalidRecordError(
+                f"the artefact is {len(artefact_json.encode())} bytes as JSON, more than the "
+                f"{MAX_ARTEFACT_BYTES} an artefact description may take"
+            )
         session = self._db.write(
             sessions.create_session,
             self._clock,
@@ -136,8 +144,9 @@ class Store:
         self._count(session_count=1)
         return session
 
-    def sessions(self) -> list[Session]:
-        return self._db.read(sessions.list_sessions)
+    def sessions(self, after: int = 0, limit: int | None = None) -> list[Session]:
+        """Sessions with an id above `after`, oldest first; at most `limit` (None: all)."""
+        return self._db.read(sessions.list_sessions, *_page(after, limit))
 
     def session(self, session_id: int) -> Session | None:
         return self._db.read(sessions.get_session, values.integer("session_id", session_id))
@@ -172,9 +181,14 @@ class Store:
         self._count(points=new)
         return stored
 
-    def points(self, session_id: int) -> list[StoredPoint] | None:
-        """The session's points in capture order, or None if there is no such session."""
-        return self._db.read(sessions.list_points, values.integer("session_id", session_id))
+    def points(
+        self, session_id: int, after: int = 0, limit: int | None = None
+    ) -> list[StoredPoint] | None:
+        """The session's points in capture order (ids above `after`, at most `limit`), or None
+        if there is no such session."""
+        return self._db.read(
+            sessions.list_points, values.integer("session_id", session_id), *_page(after, limit)
+        )
 
     def delivered_events(self) -> dict[int, int]:
         """The highest stored probe-event id per arm boot, so a restarted daemon can ask the arm
@@ -259,8 +273,8 @@ class Store:
             values.optional_integer("calibration_id", calibration_id),
         )
 
-    def parameter_sets(self) -> list[ParameterRecord]:
-        return self._db.read(parameter_sets.list_parameter_sets)
+    def parameter_sets(self, after: int = 0, limit: int | None = None) -> list[ParameterRecord]:
+        return self._db.read(parameter_sets.list_parameter_sets, *_page(after, limit))
 
     def parameter_set(self, parameter_set_id: int) -> ParameterRecord | None:
         return self._db.read(
@@ -305,8 +319,8 @@ class Store:
             results.get_calibration, values.integer("calibration_id", calibration_id)
         )
 
-    def calibrations(self) -> list[CalibrationRecord]:
-        return self._db.read(results.list_calibrations)
+    def calibrations(self, after: int = 0, limit: int | None = None) -> list[CalibrationRecord]:
+        return self._db.read(results.list_calibrations, *_page(after, limit))
 
     def add_verification(
         self,
@@ -349,8 +363,11 @@ class Store:
             diameter,
         )
 
-    def probes(self) -> list[Probe]:
-        return self._db.read(probes.list_probes)
+    def probes(self, after: str = "", limit: int | None = None) -> list[Probe]:
+        """Probes named after `after`, by name; at most `limit` (None: all)."""
+        return self._db.read(
+            probes.list_probes, values.text("after", after, empty=True), _limit(limit)
+        )
 
     def probe(self, name: str) -> Probe | None:
         return self._db.read(probes.get_probe, values.text("name", name))
@@ -361,3 +378,17 @@ class Store:
 
     def active_probe(self) -> Probe | None:
         return self._db.read(probes.active_probe)
+
+
+def _limit(limit: int | None) -> int:
+    if limit is None:
+        return -1
+    checked = values.integer("limit", limit)
+    if checked < 0:
+        raise InvalidRecordError(f"limit must not be negative, got {checked}")
+    return checked
+
+
+def _page(after: int, limit: int | None) -> tuple[int, int]:
+    """SQL arguments of a page: ids above `after`, at most `limit` rows (-1: no limit)."""
+    return values.integer("after", after), _limit(limit)

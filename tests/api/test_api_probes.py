@@ -24,7 +24,7 @@ def expected_point(http: httpx.Client, parameter_set_id: int) -> np.ndarray:
 
 
 def test_probe_library_and_activation(http: httpx.Client) -> None:
-    assert http.get("/v1/probes").json() == {"active": None, "probes": []}
+    assert http.get("/v1/probes").json() == {"active": None, "probes": [], "next": None}
     created = save(http, "long", [0.0, 0.0, 150.0], 6.0)
     assert created.status_code == 201, created.text
     assert created.json()["created"] and created.json()["parameter_set"] is None

@@ -6,7 +6,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import ConfigDict, Field, model_validator
 
-from aacmm_daemon.api.models.common import ONE_OF_SESSION_FIELDS, Id, RequestBody, Response
+from aacmm_daemon.api.models.common import ONE_OF_SESSION_FIELDS, Id, Paged, RequestBody, Response
 from aacmm_daemon.api.models.parameters import ParameterSetDocument
 from aacmm_daemon.kinematics import PARAMETER_NAMES
 from aacmm_daemon.store import CalibrationRecord
@@ -154,7 +154,7 @@ class CalibrationReport(Response):
     )
 
 
-class CalibrationList(Response):
+class CalibrationList(Paged):
     calibrations: list[CalibrationReport]
 
 

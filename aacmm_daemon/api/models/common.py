@@ -61,3 +61,13 @@ class Response(BaseModel):
     """Response bodies."""
 
     model_config = ConfigDict(allow_inf_nan=False)
+
+
+class Paged(Response):
+    """A page of a list (see the `limit` and `after` query parameters)."""
+
+    next: str | None = Field(
+        default=None,
+        description="path and query of the next page (same filters, `after` the last item of "
+        "this one); null on the last page",
+    )

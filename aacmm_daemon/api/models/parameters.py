@@ -10,6 +10,7 @@ from aacmm_daemon.api.models.common import (
     AngleIn,
     FiniteFloat,
     LengthIn,
+    Paged,
     RequestBody,
     Response,
     Vector3,
@@ -69,7 +70,7 @@ class ParameterRecordModel(Response):
     active: bool
 
 
-class ParameterHistory(Response):
+class ParameterHistory(Paged):
     active_id: int = Field(description="id of the set compensating live points now")
     parameter_sets: list[ParameterRecordModel] = Field(description="oldest first")
 

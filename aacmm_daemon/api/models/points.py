@@ -12,6 +12,7 @@ from aacmm_daemon.api.models.common import (
     Id,
     Joints6,
     Joints6In,
+    Paged,
     RequestBody,
     Response,
     Vector3,
@@ -51,7 +52,7 @@ class CapturedPoint(LivePoint):
     created: float = Field(description="when the point was stored, unix seconds")
 
 
-class PointList(Response):
+class PointList(Paged):
     points: list[CapturedPoint]
 
 

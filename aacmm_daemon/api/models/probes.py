@@ -6,7 +6,15 @@ from typing import Annotated, Any
 
 from pydantic import ConfigDict, Field
 
-from aacmm_daemon.api.models.common import DiameterIn, Id, RequestBody, Response, Vector3, Vector3In
+from aacmm_daemon.api.models.common import (
+    DiameterIn,
+    Id,
+    Paged,
+    RequestBody,
+    Response,
+    Vector3,
+    Vector3In,
+)
 from aacmm_daemon.api.models.parameters import ParameterRecordModel
 from aacmm_daemon.services.probes import ProbeCalibrationOutcome
 
@@ -42,7 +50,7 @@ class ProbeModel(Response):
     active: bool = Field(description="whether live points are computed with this probe")
 
 
-class ProbeList(Response):
+class ProbeList(Paged):
     active: str | None = Field(description="the active probe's name (null: none selected)")
     probes: list[ProbeModel] = Field(description="by name")
 

@@ -13,6 +13,7 @@ from pydantic import Field, ValidationInfo, WithJsonSchema, field_validator
 
 from aacmm_daemon.api.models.common import (
     DiameterIn,
+    Paged,
     PositiveLengthIn,
     RequestBody,
     Response,
@@ -165,5 +166,5 @@ class SessionModel(Response):
     point_count: int
 
 
-class SessionList(Response):
+class SessionList(Paged):
     sessions: list[SessionModel]

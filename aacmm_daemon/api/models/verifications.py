@@ -6,7 +6,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import ConfigDict, Field, model_validator
 
-from aacmm_daemon.api.models.common import ONE_OF_SESSION_FIELDS, Id, RequestBody, Response
+from aacmm_daemon.api.models.common import ONE_OF_SESSION_FIELDS, Id, Paged, RequestBody, Response
 from aacmm_daemon.services.verification import session_ids_of
 from aacmm_daemon.store import VerificationRecord
 
@@ -86,7 +86,7 @@ class VerificationModel(Response):
     result: Figures
 
 
-class VerificationList(Response):
+class VerificationList(Paged):
     verifications: list[VerificationModel] = Field(description="oldest first")
 
 

@@ -16,6 +16,7 @@ from aacmm_daemon.api.models.calibrations import (
     report_payload,
 )
 from aacmm_daemon.api.models.parameters import ParameterRecordModel
+from aacmm_daemon.api.pagination import PageQuery
 from aacmm_daemon.api.problems import Problem
 
 router = APIRouter(prefix="/v1/calibrations", tags=["calibration"])
@@ -56,9 +57,11 @@ async def calibrate(body: CalibrationRequest, request: Request, context: Context
 
 
 @router.get("", response_model=CalibrationList)
-def list_calibrations(context: Context) -> object:
-    """Every stored calibration report, oldest first."""
-    return {"calibrations": [report_payload(r) for r in context.store.calibrations()]}
+def list_calibrations(context: Context, request: Request, page: PageQuery) -> object:
+    """The stored calibration reports, oldest first, a page at a time."""
+    rows = context.store.calibrations(int(page.after), page.fetch)
+    reports, following = page.cut(request, rows, lambda r: r.id)
+    return {"calibrations": [report_payload(r) for r in reports], "next": following}
 
 
 @router.get("/{calibration_id}", response_model=CalibrationReport, responses=NOT_FOUND)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 
 from aacmm_daemon.api.dependencies import Context
 from aacmm_daemon.api.models.parameters import (
@@ -11,6 +11,7 @@ from aacmm_daemon.api.models.parameters import (
     ParameterRecordModel,
     ParameterSetUpload,
 )
+from aacmm_daemon.api.pagination import PageQuery
 from aacmm_daemon.api.problems import Problem
 
 router = APIRouter(prefix="/v1/parameters", tags=["parameters"])
@@ -19,11 +20,16 @@ NOT_FOUND = {404: {"model": Problem, "description": "no such parameter set"}}
 
 
 @router.get("", response_model=ParameterHistory)
-def history(context: Context) -> object:
-    """Every stored set, oldest first, and which one is active."""
+def history(context: Context, request: Request, page: PageQuery) -> object:
+    """The stored sets, oldest first, a page at a time, and which one is active."""
     active_id, _ = context.parameters.active()
-    records = context.parameters.history()
-    return {"active_id": active_id, "parameter_sets": [r.to_dict() for r in records]}
+    rows = context.store.parameter_sets(int(page.after), page.fetch)
+    records, following = page.cut(request, rows, lambda r: r.id)
+    return {
+        "active_id": active_id,
+        "parameter_sets": [r.to_dict() for r in records],
+        "next": following,
+    }
 
 
 @router.get("/active", response_model=ActiveParameters)

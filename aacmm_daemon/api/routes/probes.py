@@ -19,6 +19,7 @@ from aacmm_daemon.api.models.probes import (
     ProbeSaved,
     calibration_payload,
 )
+from aacmm_daemon.api.pagination import NamePageQuery
 from aacmm_daemon.api.problems import Problem
 
 router = APIRouter(prefix="/v1/probes", tags=["probes"])
@@ -34,11 +35,16 @@ Name = Annotated[ProbeName, Path(description="the probe's name")]
 
 
 @router.get("", response_model=ProbeList)
-def list_probes(context: Context) -> object:
-    """Every probe in the library, and which one is active."""
-    probes = context.probes.probes()
-    active = next((p.name for p in probes if p.active), None)
-    return {"active": active, "probes": [p.to_dict() for p in probes]}
+def list_probes(context: Context, request: Request, page: NamePageQuery) -> object:
+    """The probes of the library by name, a page at a time, and which one is active."""
+    rows = context.store.probes(str(page.after), page.fetch)
+    probes, following = page.cut(request, rows, lambda p: p.name)
+    active = context.probes.active()
+    return {
+        "active": None if active is None else active.name,
+        "probes": [p.to_dict() for p in probes],
+        "next": following,
+    }
 
 
 @router.post(

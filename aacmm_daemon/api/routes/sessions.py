@@ -6,15 +6,19 @@ calls belong. Each write returns only after the store has committed it.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Iterator
 from enum import StrEnum
 from typing import Annotated
 
-from fastapi import APIRouter, Body, Query
-from fastapi.responses import PlainTextResponse, Response
+from fastapi import APIRouter, Body, Query, Request
+from fastapi.responses import Response
 
 from aacmm_daemon.api.dependencies import Context
+from aacmm_daemon.api.export_streams import export_response, session_points
 from aacmm_daemon.api.models.points import CapturedPoint, CaptureRequest, NoteUpdate, PointList
 from aacmm_daemon.api.models.sessions import SessionCreate, SessionList, SessionModel
+from aacmm_daemon.api.pagination import PageQuery, PointPageQuery
 from aacmm_daemon.api.problems import Problem
 from aacmm_daemon.services import NotFoundError
 from aacmm_daemon.services.artefacts import complete_artefact
@@ -39,13 +43,6 @@ def _session(context: Context, session_id: int) -> Session:
     return session
 
 
-def _points(context: Context, session_id: int) -> list[StoredPoint]:
-    points = context.store.points(session_id)
-    if points is None:
-        raise NotFoundError(f"session {session_id} does not exist")
-    return points
-
-
 @router.post(
     "",
     status_code=201,
@@ -62,9 +59,11 @@ def create_session(body: SessionCreate, context: Context) -> dict[str, object]:
 
 
 @router.get("", response_model=SessionList)
-def list_sessions(context: Context) -> dict[str, object]:
-    """Every session, oldest first, with its kind, artefact and point count."""
-    return {"sessions": [s.to_dict() for s in context.store.sessions()]}
+def list_sessions(context: Context, request: Request, page: PageQuery) -> dict[str, object]:
+    """The sessions, oldest first, a page at a time, with kind, artefact and point count."""
+    rows = context.store.sessions(int(page.after), page.fetch)
+    sessions, following = page.cut(request, rows, lambda s: s.id)
+    return {"sessions": [s.to_dict() for s in sessions], "next": following}
 
 
 @router.get("/{session_id}", response_model=SessionModel, responses=NOT_FOUND)
@@ -121,34 +120,51 @@ def capture_point(
 def list_points(
     session_id: int,
     context: Context,
+    request: Request,
+    page: PointPageQuery,
     export: Annotated[
         ExportFormat, Query(alias="format", description="json, csv or ply")
     ] = ExportFormat.json,
     parameters: Annotated[
         int | None,
-        Query(description="recompute x, y, z with this stored parameter set (from q_deg)"),
+        Query(ge=1, description="recompute x, y, z with this stored parameter set (from q_deg)"),
     ] = None,
 ) -> object:
-    """The session's points in capture order (mm and degrees), as JSON, the observations CSV
-    or PLY; with `parameters`, as that parameter set would have measured them."""
-    points = _points(context, session_id)
+    """The session's points in capture order (mm and degrees): as JSON a page at a time
+    (`limit`, `after`, `next`); as the observations CSV or PLY the whole session, streamed.
+    With `parameters`, as that parameter set would have measured them."""
+    transform = None
     if parameters is not None:
-        points = recompute(points, parameters, context.parameters.parameter_set(parameters))
+        geometry = context.parameters.parameter_set(parameters)
+        transform = functools.partial(recompute, parameter_set_id=parameters, parameters=geometry)
+    if export is ExportFormat.json:
+        rows = context.store.points(session_id, int(page.after), page.fetch)
+        if rows is None:
+            raise NotFoundError(f"session {session_id} does not exist")
+        points, following = page.cut(request, rows, lambda p: p.id)
+        if transform is not None:
+            points = list(transform(points))
+        return {"points": [p.to_dict() for p in points], "next": following}
+    stream = session_points(context.store, session_id, transform)
     if export is ExportFormat.csv:
-        return PlainTextResponse(
-            observations_csv(points),
-            media_type="text/csv",
-            headers={"Content-Disposition": f'inline; filename="session-{session_id}.csv"'},
+        return export_response(
+            lambda points: observations_csv(list(points)),
+            stream,
+            "text/csv",
+            f"session-{session_id}.csv",
         )
-    if export is ExportFormat.ply:
-        ids = {p.parameter_set_id for p in points}
-        comment = f"aacmm-daemon session {session_id}, mm, parameter sets {sorted(ids)}"
-        return Response(
-            points_ply(points, comment),
-            media_type="application/x-ply",
-            headers={"Content-Disposition": f'inline; filename="session-{session_id}.ply"'},
-        )
-    return {"points": [p.to_dict() for p in points]}
+    return export_response(
+        functools.partial(_ply, session_id=session_id),
+        stream,
+        "application/x-ply",
+        f"session-{session_id}.ply",
+    )
+
+
+def _ply(points: Iterator[StoredPoint], session_id: int) -> str:
+    kept = list(points)
+    ids = {p.parameter_set_id for p in kept}
+    return points_ply(kept, f"aacmm-daemon session {session_id}, mm, parameter sets {sorted(ids)}")
 
 
 @router.get("/{session_id}/points/{point_id}", response_model=CapturedPoint, responses=NOT_FOUND)

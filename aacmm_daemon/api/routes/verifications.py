@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request
 
 from aacmm_daemon.api.dependencies import Context
 from aacmm_daemon.api.models.verifications import (
@@ -13,6 +13,7 @@ from aacmm_daemon.api.models.verifications import (
     VerificationRequest,
     verification_payload,
 )
+from aacmm_daemon.api.pagination import PageQuery
 from aacmm_daemon.api.problems import Problem
 
 router = APIRouter(prefix="/v1/verifications", tags=["verification"])
@@ -47,13 +48,17 @@ def verify(body: VerificationRequest, context: Context) -> object:
 @router.get("", response_model=VerificationList, responses=NOT_FOUND)
 def list_verifications(
     context: Context,
+    request: Request,
+    page: PageQuery,
     session_id: Annotated[
         int | None, Query(ge=1, description="only the verifications that used this session")
     ] = None,
 ) -> object:
-    """Every stored verification (figures in mm), oldest first, or those of one session."""
-    records = context.verifications.records(session_id)
-    return {"verifications": [verification_payload(r) for r in records]}
+    """The stored verifications (figures in mm), oldest first, or those of one session, a page
+    at a time."""
+    records = [r for r in context.verifications.records(session_id) if r.id > int(page.after)]
+    shown, following = page.cut(request, records[: page.fetch], lambda r: r.id)
+    return {"verifications": [verification_payload(r) for r in shown], "next": following}
 
 
 @router.get("/{verification_id}", response_model=VerificationModel, responses=NOT_FOUND)
