@@ -35,6 +35,7 @@ from aacmm_daemon.api.connections import (
     exception_handler,
     guarded_protocols,
 )
+from aacmm_daemon.api.read_limits import ReadLimit
 from aacmm_daemon.config import Settings
 from aacmm_daemon.driver import ArmLink, PointPipeline
 from aacmm_daemon.emulator.options import EmulatorSetup
@@ -52,6 +53,9 @@ READY_WAIT_S = 3.0
 STATUS_POLL_S = 1.0
 GRACEFUL_SHUTDOWN_S = 3.0
 LOOP_STALL_S = 5.0 * STATUS_POLL_S
+LISTEN_BACKLOG = 2048
+"""Connections the kernel queues before accept (capped by net.core.somaxconn): a burst of a
+thousand connects must not overflow it, or clients wait a whole SYN retransmit (1 s)."""
 WS_MAX_MESSAGE_BYTES = 64 * 1024  # clients only ever send small control messages
 
 
@@ -96,7 +100,7 @@ def listen_socket(host: str, port: int) -> socket.socket:
     try:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         sock.bind(address)
-        sock.listen(128)
+        sock.listen(LISTEN_BACKLOG)
     except OSError as exc:
         sock.close()
         raise DaemonError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
@@ -180,6 +184,11 @@ class Daemon:
                 url=url,
                 emulator=None if self._emulator is None else self._emulator.arm,
                 security=self.security,
+                read_limit=None
+                if settings.read_rate_limit_hz == 0
+                else ReadLimit(
+                    settings.read_rate_limit_hz, settings.read_burst, settings.read_max_wait_s
+                ),
             )
             self._context.connections = self._connection_gate()
             watchdog = notification.Watchdog(self._healthy)

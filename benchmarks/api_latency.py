@@ -19,6 +19,7 @@ import asyncio
 import json
 import os
 import re
+import resource
 import signal
 import statistics
 import subprocess
@@ -43,14 +44,18 @@ LISTENING = re.compile(r"API listening on http://127\.0\.0\.1:(\d+)/")
 
 
 @contextmanager
-def daemon(rate_hz: int, workdir: Path) -> Iterator[str]:
-    """A daemon process on a free port; yields its base URL."""
+def daemon(
+    rate_hz: int, workdir: Path, settings: dict[str, str] | None = None, nofile: int | None = None
+) -> Iterator[str]:
+    """A daemon process on a free port, with extra AACMM_* `settings` and a `nofile` limit
+    (as LimitNOFILE= in the unit sets it); yields its base URL."""
     workdir.mkdir(parents=True, exist_ok=True)
     config = workdir / "config.toml"
     config.write_text("")
     log = workdir / "daemon.log"
     environment = {k: v for k, v in os.environ.items() if not k.startswith("AACMM_")}
     environment.update(PYTHONPATH=str(REPO_ROOT), AACMM_STREAM_RATE_HZ=str(rate_hz))
+    environment.update(settings or {})
     argv = ["serve", "--emulator", "--rate", str(rate_hz), "--pose", "10,20,30,40,50,60"]
     argv += ["--http-port", "0", "--data-dir", str(workdir / "data"), "--config", str(config)]
     with log.open("w") as stderr:
@@ -60,6 +65,7 @@ def daemon(rate_hz: int, workdir: Path) -> Iterator[str]:
             env=environment,
             stdout=subprocess.DEVNULL,
             stderr=stderr,
+            preexec_fn=None if nofile is None else lambda: _nofile(nofile),
         )
     try:
         deadline = time.monotonic() + 60
@@ -75,6 +81,10 @@ def daemon(rate_hz: int, workdir: Path) -> Iterator[str]:
     finally:
         process.send_signal(signal.SIGTERM)
         process.wait(30)
+
+
+def _nofile(limit: int) -> None:
+    resource.setrlimit(resource.RLIMIT_NOFILE, (limit, limit))
 
 
 def percentiles(samples_ms: list[float]) -> tuple[float, float]:

@@ -20,6 +20,7 @@ from aacmm_daemon.api.context import AppContext
 from aacmm_daemon.api.metrics import StatsSource, build_registry
 from aacmm_daemon.api.models.points import STREAM_MESSAGES
 from aacmm_daemon.api.models.sessions import ARTEFACT_SCHEMAS
+from aacmm_daemon.api.read_limits import ReadBudget, ReadLimiter
 from aacmm_daemon.api.request_bodies import WRITE_METHODS, RequestBodies
 from aacmm_daemon.api.routes import (
     calibrations,
@@ -62,9 +63,15 @@ def _pipeline_stats(context: AppContext) -> dict[str, Any]:
     }
 
 
-def _metric_sources(context: AppContext) -> Mapping[str, StatsSource]:
+def _metric_sources(context: AppContext, budget: ReadBudget | None) -> Mapping[str, StatsSource]:
+    def http() -> dict[str, int]:
+        stats = {} if context.connections is None else context.connections.stats()
+        if budget is not None:
+            stats.update(reads_delayed=budget.delayed, reads_refused=budget.refused)
+        return stats
+
     return {
-        "http": lambda: {} if context.connections is None else context.connections.stats(),
+        "http": http,
         "link": lambda: context.link.stats().to_dict(),
         "pipeline": lambda: _pipeline_stats(context),
         "store": context.store.stats,
@@ -153,7 +160,9 @@ def create_app(context: AppContext) -> FastAPI:
         lifespan=lifespan,
     )
     app.state.context = context
-    app.state.metrics = build_registry(_metric_sources(context))
+    limit = context.read_limit
+    budget = None if limit is None else ReadBudget(limit.rate_hz, limit.burst)
+    app.state.metrics = build_registry(_metric_sources(context, budget))
     problems.install(app)
     for router in (
         device.router,
@@ -182,6 +191,8 @@ def create_app(context: AppContext) -> FastAPI:
             allow_methods=["GET", "POST", "PATCH", "DELETE"],
             allow_headers=["Authorization", "Content-Type"],
         )
+    if budget is not None and limit is not None:
+        app.add_middleware(ReadLimiter, budget=budget, max_wait_s=limit.max_wait_s)
     policy = context.security
     app.add_middleware(
         BrowserGuard,

@@ -19,6 +19,7 @@ from aacmm_daemon.store import Store
 
 if TYPE_CHECKING:
     from aacmm_daemon.api.connections import ConnectionGate
+    from aacmm_daemon.api.read_limits import ReadLimit
     from aacmm_daemon.driver import ArmLink, PointPipeline
     from aacmm_daemon.emulator import EmulatedArm
 
@@ -39,6 +40,8 @@ class AppContext:
     started: float = field(default_factory=time.time)
     connections: ConnectionGate | None = None
     """The HTTP server's connection gate, set by the daemon before it serves."""
+    read_limit: ReadLimit | None = None
+    """The budget of reads (None: unlimited)."""
     streams: StreamHub = field(init=False)
     probes: ProbeService = field(init=False)
     verifications: VerificationService = field(init=False)

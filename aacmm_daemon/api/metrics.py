@@ -63,6 +63,8 @@ COUNTERS = frozenset(
         "header_timeouts",
         "descriptor_errors",
         "disk_full_errors",
+        "reads_delayed",
+        "reads_refused",
     }
 )
 
