@@ -22,7 +22,7 @@ import socket
 import tempfile
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import uvicorn
@@ -81,6 +81,18 @@ def load_nominal(settings: Settings) -> ParameterSet:
         raise DaemonError(f"nominal_parameters: cannot read {path}: {exc}") from None
     except ParameterSetError as exc:
         raise DaemonError(f"nominal_parameters: {path} is not a parameter set: {exc}") from None
+
+
+def event_loop_factory(wanted: bool) -> Callable[[], asyncio.AbstractEventLoop] | None:
+    """uvloop's loop when wanted and installed (uvicorn[standard] brings it): cheaper I/O per
+    request than asyncio's selector loop; None: asyncio's own."""
+    if not wanted:
+        return None
+    try:
+        import uvloop
+    except ImportError:
+        return None
+    return uvloop.new_event_loop
 
 
 def listen_socket(host: str, port: int) -> socket.socket:
@@ -193,7 +205,8 @@ class Daemon:
             self._context.connections = self._connection_gate()
             watchdog = notification.Watchdog(self._healthy)
             stack.callback(watchdog.stop)
-            asyncio.run(self._serve(sock, watchdog))
+            with asyncio.Runner(loop_factory=event_loop_factory(settings.uvloop)) as runner:
+                runner.run(self._serve(sock, watchdog))
             log.info("stopping: closing the arm link and the store")
         log.info("stopped")
         return 0

@@ -178,6 +178,10 @@ class Settings(BaseSettings):
     """Reads above the rate allowed at once."""
     read_max_wait_s: Annotated[float, AfterValidator(_within(0.0, 60.0))] = 2.0
     """The longest a read is delayed before it is refused with 429, seconds."""
+    uvloop: bool = False
+    """Run the HTTP server on uvloop (installed with uvicorn[standard]) instead of asyncio's
+    own loop; off by default: the request cost is in the application, and uvloop measured no
+    faster (benchmarks/service_load.py --loops)."""
     max_body_bytes: PositiveInt = 1 << 20
     """Largest accepted HTTP request body, bytes."""
     nominal_parameters: FilePath | None = None

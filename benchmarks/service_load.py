@@ -185,6 +185,24 @@ async def _flood(base: str, seconds: float) -> tuple[float, int, int, int]:
     return slowest, len(latencies), fired, closed
 
 
+def _loop_throughput(seconds: float) -> None:
+    """GET /v1/points/latest per second with the read budget off, asyncio's loop against
+    uvloop (httptools parses HTTP in both)."""
+    rates = {}
+    for name, uvloop in (("asyncio", "false"), ("uvloop", "true")):
+        settings = {"AACMM_UVLOOP": uvloop, "AACMM_READ_RATE_LIMIT_HZ": "0"}
+        with (
+            tempfile.TemporaryDirectory() as scratch,
+            daemon(1000, Path(scratch), settings) as base,
+        ):
+            rates[name] = asyncio.run(_load(base, seconds)) / seconds
+    print(
+        f"GET /v1/points/latest, {POLLERS} pollers, no read budget: asyncio "
+        f"{rates['asyncio']:.0f}/s, uvloop {rates['uvloop']:.0f}/s: "
+        f"ratio {rates['uvloop'] / rates['asyncio']:.2f}"
+    )
+
+
 def _p(values: list[float], q: float) -> float:
     return float(np.percentile(values, q)) if values else float("nan")
 
@@ -192,9 +210,15 @@ def _p(values: list[float], q: float) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="length of each phase")
+    parser.add_argument(
+        "--loops", action="store_true", help="only compare asyncio's loop with uvloop"
+    )
     args = parser.parse_args()
     _, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
     resource.setrlimit(resource.RLIMIT_NOFILE, (hard, hard))  # the clients' own sockets
+    if args.loops:
+        _loop_throughput(args.seconds)
+        return 0
     with (
         tempfile.TemporaryDirectory() as scratch,
         daemon(1000, Path(scratch), nofile=NOFILE) as base,

@@ -42,7 +42,7 @@ class ReadBudget:
         self, rate_hz: float, burst: int, clock: Callable[[], float] = time.monotonic
     ) -> None:
         self.interval = 1.0 / rate_hz
-        self.tolerance = burst * self.interval
+        self.tolerance = (burst - 1) * self.interval
         self._clock = clock
         self._tat = clock()  # theoretical arrival time of the next read
         self.delayed = 0
