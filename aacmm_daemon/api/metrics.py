@@ -12,7 +12,12 @@ import logging
 from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
-from prometheus_client.core import CounterMetricFamily, GaugeMetricFamily, Metric
+from prometheus_client.core import (
+    CounterMetricFamily,
+    GaugeMetricFamily,
+    InfoMetricFamily,
+    Metric,
+)
 from prometheus_client.registry import Collector, CollectorRegistry
 
 log = logging.getLogger(__name__)
@@ -69,8 +74,15 @@ COUNTERS = frozenset(
 )
 
 
-LABELS = frozenset({"state", "firmware", "protocol_version", "serial"})
-"""Text fields exported as `aacmm_<source>_<field>{value="..."} 1`."""
+INFO_FIELDS = ("firmware", "protocol_version", "serial")
+"""Text fields gathered into one `aacmm_<source>_info{firmware=...,serial=...} 1`."""
+STATE_FIELDS = frozenset({"state"})
+"""Text fields exported as `aacmm_<source>_<field>{<field>="..."} 1`."""
+MAPPING_LABELS = {"state_transitions": "transition"}
+"""Label name of a mapping field's keys (`key` otherwise)."""
+UNITS = (("_ms", "_seconds", 1e-3), ("_us", "_seconds", 1e-6), ("_s", "_seconds", 1.0))
+UNITS += (("_ppm", "_ratio", 1e-6), ("_hz", "_hertz", 1.0))
+"""Field suffixes turned into Prometheus base units: (suffix, metric suffix, scale)."""
 
 
 def _numeric(value: Any) -> float | None:
@@ -79,11 +91,20 @@ def _numeric(value: Any) -> float | None:
     return None
 
 
-class StatsCollector(Collector):
-    """One metric family per stats field: `aacmm_<source>_<field>`.
+def _base_unit(field: str) -> tuple[str, float]:
+    """The metric name part of a stats field in base units, and the factor to get there."""
+    for suffix, unit, scale in UNITS:
+        if field.endswith(suffix):
+            return field[: -len(suffix)] + unit, scale
+    return field, 1.0
 
-    Numbers become counters (known monotone fields) or gauges; a mapping of numbers becomes
-    one family labelled by `key`; the few descriptive text fields become info-style gauges.
+
+class StatsCollector(Collector):
+    """One metric family per stats field: `aacmm_<source>_<field>` in base units.
+
+    Numbers become counters (known monotone fields, `_total`) or gauges; a mapping of numbers
+    becomes one family labelled by its keys; the descriptive text fields become one `_info`
+    family per source and state-set gauges.
     """
 
     def __init__(self, sources: Mapping[str, StatsSource]) -> None:
@@ -96,30 +117,38 @@ class StatsCollector(Collector):
             except Exception:
                 log.exception("reading %s statistics for /metrics failed", source)
                 continue
+            info = {f: stats[f] for f in INFO_FIELDS if isinstance(stats.get(f), str)}
+            if info:
+                family = InfoMetricFamily(f"aacmm_{source}", f"{source}: {', '.join(info)}")
+                family.add_metric([], info)
+                yield family
             for field, raw in stats.items():
-                metric = _family(f"aacmm_{source}_{field}", f"{source} {field}", field, raw)
+                if field in info:
+                    continue
+                metric = _family(f"aacmm_{source}_", f"{source} {field}", field, raw)
                 if metric is not None:
                     yield metric
 
 
-def _family(name: str, doc: str, field: str, raw: Any) -> Metric | None:
-    if field in LABELS and isinstance(raw, str):
-        info = GaugeMetricFamily(name, doc, labels=["value"])
-        info.add_metric([raw], 1.0)
-        return info
+def _family(prefix: str, doc: str, field: str, raw: Any) -> Metric | None:
+    if field in STATE_FIELDS and isinstance(raw, str):
+        state = GaugeMetricFamily(prefix + field, doc, labels=[field])
+        state.add_metric([raw], 1.0)
+        return state
     family_type = CounterMetricFamily if field in COUNTERS else GaugeMetricFamily
+    name, scale = _base_unit(field)
     if isinstance(raw, Mapping):
-        labelled = family_type(name, doc, labels=["key"])
+        labelled = family_type(prefix + name, doc, labels=[MAPPING_LABELS.get(field, "key")])
         for key, item in raw.items():
             value = _numeric(item)
             if value is not None:
-                labelled.add_metric([str(key)], value)
+                labelled.add_metric([str(key)], value * scale)
         return labelled
     value = _numeric(raw)
     if value is None:
         return None
-    family = family_type(name, doc)
-    family.add_metric([], value)
+    family = family_type(prefix + name, doc)
+    family.add_metric([], value * scale)
     return family
 
 

@@ -138,7 +138,9 @@ def test_device_metrics_and_health(http: httpx.Client) -> None:
         "aacmm_pipeline_points_published_total",
         "aacmm_store_commits_total",
         "aacmm_stream_clients",
-        'aacmm_link_state{value="streaming"} 1.0',
+        'aacmm_link_state{state="streaming"} 1.0',
+        'aacmm_link_info{firmware="',
+        "aacmm_store_last_commit_seconds",
     ):
         assert name in metrics.text
     health = http.get("/healthz").json()
