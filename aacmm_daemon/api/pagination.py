@@ -11,7 +11,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Annotated, TypeVar
 
-from fastapi import Depends, Query, Request
+from fastapi import Depends, Path, Query, Request
 from pydantic import Field
 
 T = TypeVar("T")
@@ -22,6 +22,9 @@ DEFAULT_POINT_LIMIT = 1000
 MAX_POINT_LIMIT = 10000
 MAX_ID = (1 << 63) - 1
 """SQLite's largest integer: ids (and cursors) are at most this."""
+
+PathId = Annotated[int, Path(ge=1, le=MAX_ID, description="a positive integer id")]
+"""Every id in a path: what the store can hold, so a larger one is a 422, not a 404."""
 
 NEXT_FIELD = Field(
     default=None,

@@ -17,6 +17,7 @@ from fastapi.exceptions import RequestValidationError, WebSocketRequestValidatio
 from fastapi.responses import JSONResponse
 from pydantic import Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Match
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from aacmm_daemon.api.models.common import Response
@@ -156,6 +157,21 @@ def _validation_detail(errors: list[dict[str, str]]) -> str:
     )
 
 
+def _allowed_methods(request: Request) -> list[str]:
+    """Every method of every route at this path (Starlette names only the first route's)."""
+    methods: set[str] = set()
+    probe = {"type": "http", "path": request.scope["path"], "root_path": "", "method": "-"}
+    routes = list(request.app.router.routes)
+    while routes:
+        route = routes.pop()
+        included = getattr(route, "original_router", None)  # FastAPI's include_router wrapper
+        if included is not None:
+            routes.extend(included.routes)
+        elif route.matches(probe)[0] is not Match.NONE:
+            methods.update(getattr(route, "methods", None) or ())
+    return sorted(methods)
+
+
 WS_POLICY_VIOLATION = 1008
 CLOSE_REASON_BYTES = 123
 
@@ -192,11 +208,16 @@ def install(app: FastAPI) -> None:
 
     async def http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
         detail = exc.detail if isinstance(exc.detail, str) else HTTPStatus(exc.status_code).phrase
+        headers = exc.headers
         if exc.status_code == 404 and exc.detail == "Not Found":
             detail = f"there is no resource at {request.url.path}"
-        return problem_response(
-            exc.status_code, detail, instance=request.url.path, headers=exc.headers
-        )
+        if exc.status_code == 405:
+            allowed = _allowed_methods(request)
+            headers = {**(headers or {}), "Allow": ", ".join(allowed)}
+            detail = (
+                f"{request.method} is not allowed on {request.url.path}: use {', '.join(allowed)}"
+            )
+        return problem_response(exc.status_code, detail, instance=request.url.path, headers=headers)
 
     async def domain(request: Request, exc: Exception) -> JSONResponse:
         for kind_of, status, kind in _MAPPED:

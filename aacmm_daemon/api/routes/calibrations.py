@@ -16,7 +16,7 @@ from aacmm_daemon.api.models.calibrations import (
     report_payload,
 )
 from aacmm_daemon.api.models.parameters import ParameterRecordModel
-from aacmm_daemon.api.pagination import PageQuery
+from aacmm_daemon.api.pagination import PageQuery, PathId
 from aacmm_daemon.api.problems import Problem
 
 router = APIRouter(prefix="/v1/calibrations", tags=["calibration"])
@@ -65,7 +65,7 @@ def list_calibrations(context: Context, request: Request, page: PageQuery) -> ob
 
 
 @router.get("/{calibration_id}", response_model=CalibrationReport, responses=NOT_FOUND)
-def get_calibration(calibration_id: int, context: Context) -> object:
+def get_calibration(calibration_id: PathId, context: Context) -> object:
     """One calibration report: identified parameters, residuals before and after (mm)."""
     return report_payload(context.calibrations.record(calibration_id))
 
@@ -84,7 +84,7 @@ def get_calibration(calibration_id: int, context: Context) -> object:
     },
 )
 def activate_calibration(
-    calibration_id: int,
+    calibration_id: PathId,
     context: Context,
     force: Annotated[
         bool, Query(description="activate even when it fits the validation data worse")

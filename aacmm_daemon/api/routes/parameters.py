@@ -11,7 +11,7 @@ from aacmm_daemon.api.models.parameters import (
     ParameterRecordModel,
     ParameterSetUpload,
 )
-from aacmm_daemon.api.pagination import PageQuery
+from aacmm_daemon.api.pagination import PageQuery, PathId
 from aacmm_daemon.api.problems import Problem
 
 router = APIRouter(prefix="/v1/parameters", tags=["parameters"])
@@ -40,7 +40,7 @@ async def active(context: Context) -> object:
 
 
 @router.get("/{parameter_set_id}", response_model=ParameterRecordModel, responses=NOT_FOUND)
-def get_parameter_set(parameter_set_id: int, context: Context) -> object:
+def get_parameter_set(parameter_set_id: PathId, context: Context) -> object:
     """One stored version: DH lengths in mm, angles in degrees, where it came from."""
     return context.parameters.record(parameter_set_id).to_dict()
 
@@ -60,6 +60,6 @@ def upload(body: ParameterSetUpload, context: Context) -> object:
 @router.post(
     "/{parameter_set_id}/activate", response_model=ParameterRecordModel, responses=NOT_FOUND
 )
-def activate(parameter_set_id: int, context: Context) -> object:
+def activate(parameter_set_id: PathId, context: Context) -> object:
     """Make a stored set active: after a calibration, or to roll back to an earlier one."""
     return context.parameters.activate(parameter_set_id).to_dict()

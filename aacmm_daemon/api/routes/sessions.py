@@ -18,7 +18,7 @@ from aacmm_daemon.api.dependencies import Context
 from aacmm_daemon.api.export_streams import export_response, session_points
 from aacmm_daemon.api.models.points import CapturedPoint, CaptureRequest, NoteUpdate, PointList
 from aacmm_daemon.api.models.sessions import SessionCreate, SessionList, SessionModel
-from aacmm_daemon.api.pagination import PageQuery, PointPageQuery
+from aacmm_daemon.api.pagination import MAX_ID, PageQuery, PathId, PointPageQuery
 from aacmm_daemon.api.problems import Problem
 from aacmm_daemon.services import NotFoundError
 from aacmm_daemon.services.artefacts import complete_artefact
@@ -67,13 +67,13 @@ def list_sessions(context: Context, request: Request, page: PageQuery) -> dict[s
 
 
 @router.get("/{session_id}", response_model=SessionModel, responses=NOT_FOUND)
-def get_session(session_id: int, context: Context) -> dict[str, object]:
+def get_session(session_id: PathId, context: Context) -> dict[str, object]:
     """One session: kind, artefact (mm), whether it is open, how many points it holds."""
     return _session(context, session_id).to_dict()
 
 
 @router.post("/{session_id}/close", response_model=SessionModel, responses=NOT_FOUND)
-def close_session(session_id: int, context: Context) -> dict[str, object]:
+def close_session(session_id: PathId, context: Context) -> dict[str, object]:
     """Close a session: it takes no more points (closing twice is harmless)."""
     session = context.store.close_session(session_id)
     if session is None:
@@ -92,7 +92,7 @@ def close_session(session_id: int, context: Context) -> dict[str, object]:
     },
 )
 def capture_point(
-    session_id: int, context: Context, body: Annotated[CaptureRequest | None, Body()] = None
+    session_id: PathId, context: Context, body: Annotated[CaptureRequest | None, Body()] = None
 ) -> dict[str, object]:
     """Capture the arm's current pose now, with an optional reference from an instrument.
 
@@ -118,7 +118,7 @@ def capture_point(
     },
 )
 def list_points(
-    session_id: int,
+    session_id: PathId,
     context: Context,
     request: Request,
     page: PointPageQuery,
@@ -127,7 +127,9 @@ def list_points(
     ] = ExportFormat.json,
     parameters: Annotated[
         int | None,
-        Query(ge=1, description="recompute x, y, z with this stored parameter set (from q_deg)"),
+        Query(
+            ge=1, le=MAX_ID, description="recompute x, y, z with this stored parameter set (q_deg)"
+        ),
     ] = None,
 ) -> object:
     """The session's points in capture order (mm and degrees): as JSON a page at a time
@@ -168,7 +170,7 @@ def _ply(points: Iterator[StoredPoint], session_id: int) -> str:
 
 
 @router.get("/{session_id}/points/{point_id}", response_model=CapturedPoint, responses=NOT_FOUND)
-def get_point(session_id: int, point_id: int, context: Context) -> dict[str, object]:
+def get_point(session_id: PathId, point_id: PathId, context: Context) -> dict[str, object]:
     """One stored point: position (mm), joint angles (degrees), raw counts, times, reference."""
     point = context.store.point(session_id, point_id)
     if point is None:
@@ -178,7 +180,7 @@ def get_point(session_id: int, point_id: int, context: Context) -> dict[str, obj
 
 @router.patch("/{session_id}/points/{point_id}", response_model=CapturedPoint, responses=NOT_FOUND)
 def annotate_point(
-    session_id: int, point_id: int, body: NoteUpdate, context: Context
+    session_id: PathId, point_id: PathId, body: NoteUpdate, context: Context
 ) -> dict[str, object]:
     """Set or clear the point's note (e.g. 'mis-trigger', 'cone A, articulation 3')."""
     point = context.store.annotate_point(session_id, point_id, body.note)
@@ -188,7 +190,7 @@ def annotate_point(
 
 
 @router.delete("/{session_id}/points/{point_id}", status_code=204, responses=NOT_FOUND)
-def delete_point(session_id: int, point_id: int, context: Context) -> Response:
+def delete_point(session_id: PathId, point_id: PathId, context: Context) -> Response:
     """Delete a point (a mis-trigger); its id is never reused."""
     if not context.store.delete_point(session_id, point_id):
         raise NotFoundError(f"session {session_id} has no point {point_id}")

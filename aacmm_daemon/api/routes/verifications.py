@@ -13,7 +13,7 @@ from aacmm_daemon.api.models.verifications import (
     VerificationRequest,
     verification_payload,
 )
-from aacmm_daemon.api.pagination import PageQuery
+from aacmm_daemon.api.pagination import MAX_ID, PageQuery, PathId
 from aacmm_daemon.api.problems import Problem
 
 router = APIRouter(prefix="/v1/verifications", tags=["verification"])
@@ -51,7 +51,8 @@ def list_verifications(
     request: Request,
     page: PageQuery,
     session_id: Annotated[
-        int | None, Query(ge=1, description="only the verifications that used this session")
+        int | None,
+        Query(ge=1, le=MAX_ID, description="only the verifications that used this session"),
     ] = None,
 ) -> object:
     """The stored verifications (figures in mm), oldest first, or those of one session, a page
@@ -62,6 +63,6 @@ def list_verifications(
 
 
 @router.get("/{verification_id}", response_model=VerificationModel, responses=NOT_FOUND)
-def get_verification(verification_id: int, context: Context) -> object:
+def get_verification(verification_id: PathId, context: Context) -> object:
     """One stored verification: its test, sessions, parameter set and figures (mm)."""
     return verification_payload(context.verifications.record(verification_id))
