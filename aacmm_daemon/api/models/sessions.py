@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, ValidationInfo, WithJsonSchema, field_validator
+from pydantic import ConfigDict, Field, ValidationInfo, WithJsonSchema, field_validator
 
 from aacmm_daemon.api.models.common import (
     DiameterIn,
@@ -120,7 +120,25 @@ _ARTEFACT_SCHEMA = {
 }
 
 
+def _artefact_rule(kind: str, model: type[RequestBody] | None) -> dict[str, Any]:
+    """JSON Schema `if kind is K then artefact is K's artefact`, as the validator checks it."""
+    then: dict[str, Any] = {"properties": {"artefact": {"type": ["object", "null"]}}}
+    if model is not None:
+        ref = {"$ref": f"#/components/schemas/{model.__name__}"}
+        if kind == "reference":
+            then = {"properties": {"artefact": {"anyOf": [ref, {"type": "null"}]}}}
+        else:
+            then = {"properties": {"artefact": ref}, "required": ["artefact"]}
+    return {"if": {"properties": {"kind": {"const": kind}}, "required": ["kind"]}, "then": then}
+
+
 class SessionCreate(RequestBody):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "allOf": [_artefact_rule(kind, model) for kind, model in ARTEFACT_MODELS.items()]
+        }
+    )
+
     name: str = Field(min_length=1, max_length=200, description="what the session is for")
     kind: SessionKind = Field(default="free", description=KIND_DESCRIPTION)
     artefact: Annotated[dict[str, Any] | None, WithJsonSchema(_ARTEFACT_SCHEMA)] = Field(
