@@ -1,7 +1,11 @@
-"""The one thread that owns the SQLite connection, and the queue that feeds it.
+"""The one thread that owns the SQLite writing connection, and the queue that feeds it; and the
+one reader thread with its own connection and queue.
 
 SQLite connections must not be shared between threads, and a single writer never waits on a
-lock, so every read and write of the daemon runs here, in queue order. Write jobs that are
+lock, so every write of the daemon runs on the writer thread, in queue order. Reads run on
+the reader thread (WAL lets it read while the writer commits): a long list never delays the
+durable storage of a trigger or a capture queued behind it. A read sees every write whose
+call has returned. Write jobs that are
 queued together share one transaction (group commit): each job runs inside its own SAVEPOINT,
 so a failing job is rolled back alone, and nobody is answered before the COMMIT that makes
 their write durable has returned.
@@ -38,6 +42,7 @@ class DatabaseStats:
     commits: int
     failed_jobs: int
     queue_depth: int
+    read_queue_depth: int
     last_commit_ms: float
     full: bool
     """The last write failed because the disk (or size limit) is full; cleared by a commit."""
@@ -87,6 +92,7 @@ class Database:
         self._busy_timeout_ms = busy_timeout_ms
         self._batch_limit = batch_limit
         self._queue: queue.SimpleQueue[_Job | object] = queue.SimpleQueue()
+        self._reads: queue.SimpleQueue[_Job | object] = queue.SimpleQueue()
         self._lock = threading.Lock()
         self._closed = False
         self._writes = 0
@@ -105,6 +111,19 @@ class Database:
             self._thread.join()
             self._closed = True
             raise
+        reader_ready: Future[int] = Future()
+        self._reader = threading.Thread(
+            target=self._run_reader,
+            args=(reader_ready,),
+            name=f"store-reader:{self.path.name}",
+            daemon=True,
+        )
+        self._reader.start()
+        try:
+            reader_ready.result()
+        except BaseException:
+            self.close()
+            raise
 
     @property
     def closed(self) -> bool:
@@ -113,14 +132,15 @@ class Database:
     def read(
         self, fn: Callable[Concatenate[sqlite3.Connection, P], T], *args: P.args, **kwargs: P.kwargs
     ) -> T:
-        """Run `fn(connection, ...)` on the owner thread and return its result."""
-        return self._submit(_Job(fn, args, kwargs, write=False))
+        """Run `fn(connection, ...)` on the reader thread and return its result."""
+        return self._submit(_Job(fn, args, kwargs, write=False), self._reads)
 
     def write(
         self, fn: Callable[Concatenate[sqlite3.Connection, P], T], *args: P.args, **kwargs: P.kwargs
     ) -> T:
-        """Like `read`, but returns only once the transaction holding the write has committed."""
-        return self._submit(_Job(fn, args, kwargs, write=True))
+        """Like `read`, on the writer thread; returns once the transaction holding the write has
+        committed."""
+        return self._submit(_Job(fn, args, kwargs, write=True), self._queue)
 
     def stats(self) -> DatabaseStats:
         return DatabaseStats(
@@ -128,26 +148,55 @@ class Database:
             commits=self._commits,
             failed_jobs=self._failed,
             queue_depth=self._queue.qsize(),
+            read_queue_depth=self._reads.qsize(),
             last_commit_ms=self._last_commit_ms,
             full=self._full,
             full_errors=self._full_errors,
         )
 
     def close(self) -> None:
-        """Serve everything queued so far, then close the connection and stop the thread."""
+        """Serve everything queued so far, then close the connections and stop the threads."""
         with self._lock:
             if not self._closed:
                 self._closed = True
                 self._queue.put(_STOP)
-        if threading.current_thread() is not self._thread:
-            self._thread.join()
+                self._reads.put(_STOP)
+        for thread in (self._thread, getattr(self, "_reader", None)):
+            if thread is not None and thread is not threading.current_thread():
+                thread.join()
 
-    def _submit(self, job: _Job) -> Any:
+    def _submit(self, job: _Job, jobs: queue.SimpleQueue[_Job | object]) -> Any:
         with self._lock:
             if self._closed:
                 raise StoreClosedError(f"the store {self.path} is closed")
-            self._queue.put(job)
+            jobs.put(job)
         return job.future.result()
+
+    def _settings(self, conn: sqlite3.Connection) -> None:
+        conn.execute("PRAGMA synchronous = FULL")
+        conn.execute("PRAGMA foreign_keys = ON")
+        conn.execute(f"PRAGMA busy_timeout = {int(self._busy_timeout_ms)}")
+
+    def _run_reader(self, ready: Future[int]) -> None:
+        try:
+            conn = sqlite3.connect(
+                self.path,
+                isolation_level=None,
+                check_same_thread=True,
+                timeout=self._busy_timeout_ms / 1000,
+            )
+            conn.row_factory = sqlite3.Row
+            self._settings(conn)
+            conn.execute("PRAGMA query_only = ON")
+        except sqlite3.Error as exc:
+            ready.set_exception(StoreError(f"cannot open the database {self.path}: {exc}"))
+            return
+        ready.set_result(0)
+        try:
+            self._serve(conn, self._reads)
+        finally:
+            self._fail_pending(self._reads)
+            conn.close()
 
     def _connect(self) -> sqlite3.Connection:
         """Open the file after checking it is (or will be) a writable store of ours."""
@@ -173,9 +222,7 @@ class Database:
         if str(mode).lower() != "wal":
             conn.close()
             raise StoreError(f"{self.path}: the file system does not support SQLite WAL mode")
-        conn.execute("PRAGMA synchronous = FULL")
-        conn.execute("PRAGMA foreign_keys = ON")
-        conn.execute(f"PRAGMA busy_timeout = {int(self._busy_timeout_ms)}")
+        self._settings(conn)
         return conn
 
     def _run(self, opened: Future[int]) -> None:
@@ -194,31 +241,33 @@ class Database:
                 opened.set_exception(translate(exc))
                 return
             opened.set_result(version)
-            self._serve(conn)
+            self._serve(conn, self._queue)
         finally:
             with self._lock:
-                self._closed = True
-            self._fail_pending()
+                if not self._closed:
+                    self._closed = True
+                    self._reads.put(_STOP)
+            self._fail_pending(self._queue)
             with contextlib.suppress(sqlite3.Error):
                 conn.execute("PRAGMA optimize")
             conn.close()
 
-    def _serve(self, conn: sqlite3.Connection) -> None:
+    def _serve(self, conn: sqlite3.Connection, jobs: queue.SimpleQueue[_Job | object]) -> None:
         while True:
-            batch, stop = self._next_batch()
+            batch, stop = self._next_batch(jobs)
             if batch:
                 self._run_batch(conn, batch)
             if stop:
                 return
 
-    def _next_batch(self) -> tuple[list[_Job], bool]:
-        first = self._queue.get()
+    def _next_batch(self, jobs: queue.SimpleQueue[_Job | object]) -> tuple[list[_Job], bool]:
+        first = jobs.get()
         if first is _STOP:
             return [], True
         batch: list[_Job] = [first]  # type: ignore[list-item]
         while len(batch) < self._batch_limit:
             try:
-                job = self._queue.get_nowait()
+                job = jobs.get_nowait()
             except queue.Empty:
                 break
             if job is _STOP:
@@ -282,10 +331,10 @@ class Database:
         self._full = True
         self._full_errors += 1
 
-    def _fail_pending(self) -> None:
+    def _fail_pending(self, jobs: queue.SimpleQueue[_Job | object]) -> None:
         while True:
             try:
-                job = self._queue.get_nowait()
+                job = jobs.get_nowait()
             except queue.Empty:
                 return
             if isinstance(job, _Job):

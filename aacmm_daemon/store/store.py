@@ -99,6 +99,7 @@ class Store:
             "commits": db.commits,
             "failed_jobs": db.failed_jobs,
             "queue_depth": db.queue_depth,
+            "read_queue_depth": db.read_queue_depth,
             "points": points,
             "sessions": session_count,
             "last_commit_ms": db.last_commit_ms,

@@ -19,14 +19,15 @@ from api_helpers import TOKEN, RunningDaemon, clean_environment, running_daemon
 
 CONFIG = Path(__file__).with_name("schemathesis.toml")
 SCHEMATHESIS = Path(sys.executable).with_name("schemathesis")
-RUN_TIMEOUT_S = 240
+RUN_TIMEOUT_S = 300
+"""Generous: on a loaded machine an emulator scenario of 200 touches takes several seconds."""
 
 
 def _schemathesis(daemon: RunningDaemon, phases: str, *extra: str) -> None:
     argv = [str(SCHEMATHESIS), "--config-file", str(CONFIG), "run"]
     argv += [f"{daemon.base_url}/openapi.json", "--checks", "all", "--max-examples", "5"]
     argv += ["--generation-deterministic", "--phases", phases, "--workers", "1", "--no-color"]
-    argv += ["--exclude-path", "/v1/points/events", *extra]
+    argv += ["--exclude-path", "/v1/points/events", "--request-timeout", "120", *extra]
     environment = {k: v for k, v in os.environ.items() if not k.startswith("SCHEMATHESIS_")}
     result = subprocess.run(
         argv,

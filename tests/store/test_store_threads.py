@@ -70,7 +70,7 @@ def test_queued_writes_share_a_commit_and_a_failure_stays_alone(db_path: Path) -
         started.set()
         gate.wait(10)
 
-    blocker = threading.Thread(target=database.read, args=(hold_the_owner_thread,))
+    blocker = threading.Thread(target=database.write, args=(hold_the_owner_thread,))
     blocker.start()
     assert started.wait(10)
     outcomes: dict[int, object] = {}
@@ -93,7 +93,7 @@ def test_queued_writes_share_a_commit_and_a_failure_stays_alone(db_path: Path) -
     assert outcomes == {x: x for x in (0, 1, 2, 4, 5)}
     assert database.read(_values) == [0, 1, 2, 4, 5]
     stats = database.stats()
-    assert (stats.writes, stats.commits, stats.failed_jobs) == (5, 1, 1)
+    assert (stats.writes, stats.commits, stats.failed_jobs) == (6, 2, 1)  # the holder's too
     database.close()
 
 
@@ -150,3 +150,27 @@ def test_close_drains_queued_work_and_never_strands_a_caller(
     with Store(db_path) as reopened:
         stored = {p.id for p in reopened.points(session)}  # type: ignore[union-attr]
     assert stored == set(acknowledged)
+
+
+def test_reads_are_not_queued_behind_writes(db_path: Path) -> None:
+    """A read runs on its own thread while the writer is busy, and sees every write that has
+    returned."""
+    database = Database(db_path, SCHEMA)
+    database.write(_insert, 1)
+    started, gate = threading.Event(), threading.Event()
+
+    def hold_the_writer(conn: sqlite3.Connection) -> None:
+        started.set()
+        gate.wait(10)
+
+    blocker = threading.Thread(target=database.write, args=(hold_the_writer,))
+    blocker.start()
+    assert started.wait(10)
+    try:
+        assert database.read(_values) == [1]
+    finally:
+        gate.set()
+        blocker.join()
+    with pytest.raises(StoreError):
+        database.read(_insert, 2)  # the reader's connection is query-only
+    database.close()
