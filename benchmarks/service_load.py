@@ -213,15 +213,23 @@ def main() -> int:
     parser.add_argument(
         "--loops", action="store_true", help="only compare asyncio's loop with uvloop"
     )
+    parser.add_argument(
+        "--read-limit-hz",
+        default=None,
+        help="the daemon's read_rate_limit_hz (0: no read budget, to see what it buys)",
+    )
     args = parser.parse_args()
     _, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
     resource.setrlimit(resource.RLIMIT_NOFILE, (hard, hard))  # the clients' own sockets
     if args.loops:
         _loop_throughput(args.seconds)
         return 0
+    settings = {}
+    if args.read_limit_hz is not None:
+        settings["AACMM_READ_RATE_LIMIT_HZ"] = str(args.read_limit_hz)
     with (
         tempfile.TemporaryDirectory() as scratch,
-        daemon(1000, Path(scratch), nofile=NOFILE) as base,
+        daemon(1000, Path(scratch), settings, nofile=NOFILE) as base,
     ):
         idle_latencies, idle_rate = asyncio.run(_measure(base, args.seconds))
         loaded_latencies, loaded_rate, polls = _loaded(base, args.seconds)
