@@ -170,7 +170,7 @@ class Settings(BaseSettings):
     """A new connection that has not sent a complete request head in this time is closed."""
     keepalive_timeout_s: Annotated[float, AfterValidator(_within(0.1, 3600.0))] = 5.0
     """An idle keep-alive connection is closed after this time, seconds."""
-    read_rate_limit_hz: Annotated[float, AfterValidator(_within(0.0, 1e6))] = 200.0
+    read_rate_limit_hz: Annotated[float, AfterValidator(_within(0.0, 1e6))] = 100.0
     """Reads (GET) per second served at once, all clients together; 0: no limit. Reads over
     it are delayed, and refused with 429 past read_max_wait_s; writes, /healthz, /metrics and
     the streams are never limited."""

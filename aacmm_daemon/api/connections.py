@@ -195,6 +195,12 @@ def guarded_protocols(gate: ConnectionGate, http: type, ws: type | None) -> tupl
                 gate.header_timeout_s, self._head_timeout, transport
             )
 
+        def handle_websocket_upgrade(self) -> None:
+            """A stream is busy, not silent: its connection is never timed out."""
+            if self._timer is not None:
+                self._timer.cancel()
+            super().handle_websocket_upgrade()
+
         def _head_timeout(self, transport: asyncio.Transport) -> None:
             if self.cycle is None and not transport.is_closing():
                 gate.header_timeout(transport)

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from typing import Annotated, TypeVar
 
 from fastapi import Depends, Path, Query, Request
-from pydantic import Field
 
 T = TypeVar("T")
 
@@ -26,11 +25,6 @@ MAX_ID = (1 << 63) - 1
 PathId = Annotated[int, Path(ge=1, le=MAX_ID, description="a positive integer id")]
 """Every id in a path: what the store can hold, so a larger one is a 422, not a 404."""
 
-NEXT_FIELD = Field(
-    default=None,
-    description="path and query of the next page (same filters, `after` the last item of this "
-    "one); null on the last page",
-)
 AFTER_DESCRIPTION = "cursor: only items with an id greater than this (the last id of a page)"
 
 

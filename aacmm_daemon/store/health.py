@@ -12,7 +12,6 @@ from aacmm_daemon.store.errors import StoreError
 
 SQLITE_MAGIC = b"SQLite format 3\x00"
 SQLITE_FULL = 13
-SQLITE_READONLY = 8
 APPLICATION_ID = 0x41434D4D
 """`PRAGMA application_id` of an aacmm-daemon store ("ACMM")."""
 MOVE_AWAY = "move it away (or restore a backup) and start again to begin a new store"

@@ -97,6 +97,22 @@ def test_busy_streams_are_kept_and_a_connection_over_the_limit_is_refused(
     assert "aacmm_http_refused_connections" in metrics
 
 
+def test_a_stream_outlives_the_header_timeout(limited: RunningDaemon) -> None:
+    url = f"{limited.ws_url}/v1/points/stream?rate_hz=20"
+
+    async def scenario() -> int:
+        async with websockets.connect(url, open_timeout=WAIT_S) as ws:
+            loop = asyncio.get_running_loop()
+            until = loop.time() + 3.0  # beyond the fixture's 2 s header timeout
+            received = 0
+            while loop.time() < until:
+                await asyncio.wait_for(ws.recv(), WAIT_S)
+                received += 1
+            return received
+
+    assert asyncio.run(scenario()) > 0
+
+
 def test_the_limit_fits_under_the_descriptor_limit() -> None:
     import resource
 

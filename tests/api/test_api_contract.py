@@ -35,6 +35,7 @@ def _schemathesis(daemon: RunningDaemon, phases: str, *extra: str) -> None:
         text=True,
         timeout=RUN_TIMEOUT_S,
         env=environment,
+        cwd=daemon.data_dir.parent,  # its crash cache there: every run starts afresh
         check=False,
     )
     assert result.returncode == 0, result.stdout[-6000:] + result.stderr[-2000:]
