@@ -27,7 +27,8 @@ def _schemathesis(daemon: RunningDaemon, phases: str, *extra: str) -> None:
     argv = [str(SCHEMATHESIS), "--config-file", str(CONFIG), "run"]
     argv += [f"{daemon.base_url}/openapi.json", "--checks", "all", "--max-examples", "5"]
     argv += ["--generation-deterministic", "--phases", phases, "--workers", "1", "--no-color"]
-    argv += ["--exclude-path", "/v1/points/events", "--request-timeout", "120", *extra]
+    argv += ["--exclude-path", "/v1/points/events", "--request-timeout", "120"]
+    argv += ["--max-response-time", "120", *extra]  # correctness here, not speed
     environment = {k: v for k, v in os.environ.items() if not k.startswith("SCHEMATHESIS_")}
     result = subprocess.run(
         argv,
