@@ -23,13 +23,20 @@ import socket
 import tempfile
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import uvicorn
 
 from aacmm_daemon import notification
 from aacmm_daemon.api import AppContext, SecurityPolicy, create_app, is_loopback_host
+from aacmm_daemon.api.connections import (
+    ConnectionGate,
+    descriptor_budget,
+    exception_handler,
+    guarded_protocols,
+)
+from aacmm_daemon.api.read_limits import ReadLimit
 from aacmm_daemon.config import Settings
 from aacmm_daemon.driver import ArmLink, CompensationModel, PointPipeline
 from aacmm_daemon.driver.temperature import configure_temperatures
@@ -49,6 +56,9 @@ READY_WAIT_S = 3.0
 STATUS_POLL_S = 1.0
 GRACEFUL_SHUTDOWN_S = 3.0
 LOOP_STALL_S = 5.0 * STATUS_POLL_S
+LISTEN_BACKLOG = 2048
+"""Connections the kernel queues before accept (capped by net.core.somaxconn): a burst of a
+thousand connects must not overflow it, or clients wait a whole SYN retransmit (1 s)."""
 WS_MAX_MESSAGE_BYTES = 64 * 1024  # clients only ever send small control messages
 
 
@@ -74,6 +84,18 @@ def load_nominal(settings: Settings) -> ParameterSet:
         raise DaemonError(f"nominal_parameters: {exc}") from None
 
 
+def event_loop_factory(wanted: bool) -> Callable[[], asyncio.AbstractEventLoop] | None:
+    """uvloop's loop when wanted and installed (uvicorn[standard] brings it): cheaper I/O per
+    request than asyncio's selector loop; None: asyncio's own."""
+    if not wanted:
+        return None
+    try:
+        import uvloop
+    except ImportError:
+        return None
+    return uvloop.new_event_loop
+
+
 def listen_socket(host: str, port: int) -> socket.socket:
     """Bind before uvicorn starts, so a busy port is a clear error and port 0 is known.
 
@@ -91,7 +113,7 @@ def listen_socket(host: str, port: int) -> socket.socket:
     try:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         sock.bind(address)
-        sock.listen(128)
+        sock.listen(LISTEN_BACKLOG)
     except OSError as exc:
         sock.close()
         raise DaemonError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
@@ -115,6 +137,9 @@ class Daemon:
             api_token=token,
             cors_origins=tuple(settings.cors_origins),
             max_body_bytes=settings.max_body_bytes,
+            listen_host=settings.host,
+            allowed_hosts=tuple(settings.allowed_hosts),
+            allowed_origins=tuple(settings.allowed_origins),
         )
         self._emulator = emulator
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -185,13 +210,36 @@ class Daemon:
                 url=url,
                 emulator=None if self._emulator is None else self._emulator.arm,
                 security=self.security,
+                read_limit=None
+                if settings.read_rate_limit_hz == 0
+                else ReadLimit(
+                    settings.read_rate_limit_hz, settings.read_burst, settings.read_max_wait_s
+                ),
             )
+            self._context.connections = self._connection_gate()
             watchdog = notification.Watchdog(self._healthy)
             stack.callback(watchdog.stop)
-            asyncio.run(self._serve(sock, watchdog))
+            with asyncio.Runner(loop_factory=event_loop_factory(settings.uvloop)) as runner:
+                runner.run(self._serve(sock, watchdog))
             log.info("stopping: closing the arm link and the store")
         log.info("stopped")
         return 0
+
+    def _connection_gate(self) -> ConnectionGate:
+        settings = self.settings
+        limit = descriptor_budget(settings.max_connections)
+        if limit < settings.max_connections:
+            log.warning(
+                "max_connections lowered from %d to %d to fit the file-descriptor limit "
+                "(raise LimitNOFILE= in the unit for more)",
+                settings.max_connections,
+                limit,
+            )
+        return ConnectionGate(
+            max_connections=limit,
+            max_per_client=min(limit, settings.max_connections_per_client),
+            header_timeout_s=settings.header_timeout_s,
+        )
 
     def _arm_url(self, stack: contextlib.ExitStack) -> tuple[str, int]:
         """The serial URL to open (the emulator's pty symlink in emulator mode) and the rate."""
@@ -229,9 +277,18 @@ class Daemon:
             # The live stream is many small JSON messages: deflating each costs more CPU than
             # the loopback or LAN bandwidth it saves, so it is not offered.
             ws_per_message_deflate=False,
+            timeout_keep_alive=self.settings.keepalive_timeout_s,  # type: ignore[arg-type]
+            proxy_headers=False,  # no proxy in front: X-Forwarded-For would be a local lie
+        )
+        config.load()
+        gate = self._context.connections
+        assert gate is not None
+        config.http_protocol_class, config.ws_protocol_class = guarded_protocols(
+            gate, config.http_protocol_class, config.ws_protocol_class
         )
         self._server = server = _Server(config)
         self._loop = asyncio.get_running_loop()
+        self._loop.set_exception_handler(exception_handler(gate))
         self._install_signal_handlers()
         if self._stop_requested.is_set():
             return

@@ -15,10 +15,12 @@ from starlette.middleware.cors import CORSMiddleware
 
 from aacmm_daemon import __version__
 from aacmm_daemon.api import problems
+from aacmm_daemon.api.browser_guard import BrowserGuard, OriginPolicy
 from aacmm_daemon.api.context import AppContext
 from aacmm_daemon.api.metrics import StatsSource, build_registry
 from aacmm_daemon.api.models.points import STREAM_MESSAGES
 from aacmm_daemon.api.models.sessions import ARTEFACT_SCHEMAS
+from aacmm_daemon.api.read_limits import ReadBudget, ReadLimiter
 from aacmm_daemon.api.request_bodies import WRITE_METHODS, RequestBodies
 from aacmm_daemon.api.routes import (
     calibrations,
@@ -64,8 +66,15 @@ def _pipeline_stats(context: AppContext) -> dict[str, Any]:
     }
 
 
-def _metric_sources(context: AppContext) -> Mapping[str, StatsSource]:
+def _metric_sources(context: AppContext, budget: ReadBudget | None) -> Mapping[str, StatsSource]:
+    def http() -> dict[str, int]:
+        stats = {} if context.connections is None else context.connections.stats()
+        if budget is not None:
+            stats.update(reads_delayed=budget.delayed, reads_refused=budget.refused)
+        return stats
+
     return {
+        "http": http,
         "link": lambda: context.link.stats().to_dict(),
         "pipeline": lambda: _pipeline_stats(context),
         "store": context.store.stats,
@@ -154,7 +163,9 @@ def create_app(context: AppContext) -> FastAPI:
         lifespan=lifespan,
     )
     app.state.context = context
-    app.state.metrics = build_registry(_metric_sources(context))
+    limit = context.read_limit
+    budget = None if limit is None else ReadBudget(limit.rate_hz, limit.burst)
+    app.state.metrics = build_registry(_metric_sources(context, budget))
     problems.install(app)
     for router in (
         device.router,
@@ -171,8 +182,9 @@ def create_app(context: AppContext) -> FastAPI:
         app.include_router(router)
     token = context.security.api_token
     app.openapi = lambda: _openapi(app, token is not None)  # type: ignore[method-assign]
-    # Outermost last: CORS answers preflights and decorates every response, auth runs before
-    # the body is read, the crash guard sits outside the body check and the routes.
+    # Outermost last: the browser guard refuses foreign hosts and origins first, CORS answers
+    # preflights and decorates every response, auth runs before the body is read, the crash
+    # guard sits outside the body check and the routes.
     app.add_middleware(RequestBodies, max_bytes=context.security.max_body_bytes)
     app.add_middleware(problems.CrashGuard)
     if token is not None:
@@ -184,4 +196,15 @@ def create_app(context: AppContext) -> FastAPI:
             allow_methods=["GET", "POST", "PATCH", "DELETE"],
             allow_headers=["Authorization", "Content-Type"],
         )
+    if budget is not None and limit is not None:
+        app.add_middleware(ReadLimiter, budget=budget, max_wait_s=limit.max_wait_s)
+    policy = context.security
+    app.add_middleware(
+        BrowserGuard,
+        policy=OriginPolicy.build(
+            policy.listen_host,
+            policy.allowed_hosts,
+            (*policy.cors_origins, *policy.allowed_origins),
+        ),
+    )
     return app

@@ -6,6 +6,7 @@ from aacmm_daemon.store.errors import (
     MissingRecordError,
     StoreClosedError,
     StoreError,
+    StoreFullError,
 )
 from aacmm_daemon.store.records import (
     POINT_SOURCES,
@@ -19,9 +20,10 @@ from aacmm_daemon.store.records import (
     StoredPoint,
     VerificationRecord,
 )
-from aacmm_daemon.store.store import Store
+from aacmm_daemon.store.store import MAX_ARTEFACT_BYTES, Store
 
 __all__ = [
+    "MAX_ARTEFACT_BYTES",
     "POINT_SOURCES",
     "Activation",
     "CalibrationPoints",
@@ -36,6 +38,7 @@ __all__ = [
     "Store",
     "StoreClosedError",
     "StoreError",
+    "StoreFullError",
     "StoredPoint",
     "VerificationRecord",
 ]

@@ -16,6 +16,7 @@ from aacmm_daemon.api.models.calibrations import (
     report_payload,
 )
 from aacmm_daemon.api.models.parameters import ParameterRecordModel
+from aacmm_daemon.api.pagination import PageQuery, PathId
 from aacmm_daemon.api.problems import Problem
 
 router = APIRouter(prefix="/v1/calibrations", tags=["calibration"])
@@ -66,13 +67,15 @@ async def calibrate(body: CalibrationRequest, request: Request, context: Context
 
 
 @router.get("", response_model=CalibrationList)
-def list_calibrations(context: Context) -> object:
-    """Every stored calibration report, oldest first."""
-    return {"calibrations": [report_payload(r) for r in context.store.calibrations()]}
+def list_calibrations(context: Context, request: Request, page: PageQuery) -> object:
+    """The stored calibration reports, oldest first, a page at a time."""
+    rows = context.store.calibrations(int(page.after), page.fetch)
+    reports, following = page.cut(request, rows, lambda r: r.id)
+    return {"calibrations": [report_payload(r) for r in reports], "next": following}
 
 
 @router.get("/{calibration_id}", response_model=CalibrationReport, responses=NOT_FOUND)
-def get_calibration(calibration_id: int, context: Context) -> object:
+def get_calibration(calibration_id: PathId, context: Context) -> object:
     """One calibration report: identified parameters, residuals before and after (mm)."""
     return report_payload(context.calibrations.record(calibration_id))
 
@@ -91,7 +94,7 @@ def get_calibration(calibration_id: int, context: Context) -> object:
     },
 )
 def activate_calibration(
-    calibration_id: int,
+    calibration_id: PathId,
     context: Context,
     force: Annotated[
         bool, Query(description="activate even when it fits the validation data worse")

@@ -6,20 +6,25 @@ calls belong. Each write returns only after the store has committed it.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Iterator, Sequence
 from enum import StrEnum
 from typing import Annotated
 
-from fastapi import APIRouter, Body, Query
+from fastapi import APIRouter, Body, Query, Request
 from fastapi.responses import Response
 
 from aacmm_daemon.api.dependencies import Context
+from aacmm_daemon.api.export_streams import Renderer, export_response, session_points
 from aacmm_daemon.api.models.points import CapturedPoint, CaptureRequest, NoteUpdate, PointList
 from aacmm_daemon.api.models.sessions import SessionCreate, SessionList, SessionModel
+from aacmm_daemon.api.pagination import MAX_ID, PageQuery, PathId, PointPageQuery
 from aacmm_daemon.api.problems import Problem
 from aacmm_daemon.driver import LinkState
 from aacmm_daemon.services import NotFoundError
 from aacmm_daemon.services.artefacts import complete_artefact
 from aacmm_daemon.services.exports import (
+    Chunks,
     joints_csv,
     measured_csv,
     observations_csv,
@@ -60,13 +65,6 @@ def _session(context: Context, session_id: int) -> Session:
     return session
 
 
-def _points(context: Context, session_id: int) -> list[StoredPoint]:
-    points = context.store.points(session_id)
-    if points is None:
-        raise NotFoundError(f"session {session_id} does not exist")
-    return points
-
-
 @router.post(
     "",
     status_code=201,
@@ -83,19 +81,21 @@ def create_session(body: SessionCreate, context: Context) -> dict[str, object]:
 
 
 @router.get("", response_model=SessionList)
-def list_sessions(context: Context) -> dict[str, object]:
-    """Every session, oldest first, with its kind, artefact and point count."""
-    return {"sessions": [s.to_dict() for s in context.store.sessions()]}
+def list_sessions(context: Context, request: Request, page: PageQuery) -> dict[str, object]:
+    """The sessions, oldest first, a page at a time, with kind, artefact and point count."""
+    rows = context.store.sessions(int(page.after), page.fetch)
+    sessions, following = page.cut(request, rows, lambda s: s.id)
+    return {"sessions": [s.to_dict() for s in sessions], "next": following}
 
 
 @router.get("/{session_id}", response_model=SessionModel, responses=NOT_FOUND)
-def get_session(session_id: int, context: Context) -> dict[str, object]:
+def get_session(session_id: PathId, context: Context) -> dict[str, object]:
     """One session: kind, artefact (mm), whether it is open, how many points it holds."""
     return _session(context, session_id).to_dict()
 
 
 @router.post("/{session_id}/close", response_model=SessionModel, responses=NOT_FOUND)
-def close_session(session_id: int, context: Context) -> dict[str, object]:
+def close_session(session_id: PathId, context: Context) -> dict[str, object]:
     """Close a session: it takes no more points (closing twice is harmless)."""
     session = context.store.close_session(session_id)
     if session is None:
@@ -117,7 +117,7 @@ def close_session(session_id: int, context: Context) -> dict[str, object]:
     },
 )
 def capture_point(
-    session_id: int, context: Context, body: Annotated[CaptureRequest | None, Body()] = None
+    session_id: PathId, context: Context, body: Annotated[CaptureRequest | None, Body()] = None
 ) -> dict[str, object]:
     """Capture the arm's current pose now, with an optional reference from an instrument:
     the pose of the first frame received after the request (503 when none comes within
@@ -150,46 +150,62 @@ def capture_point(
     },
 )
 def list_points(
-    session_id: int,
+    session_id: PathId,
     context: Context,
+    request: Request,
+    page: PointPageQuery,
     export: Annotated[
         ExportFormat,
         Query(alias="format", description="json, csv, observations, joints, asc or ply"),
     ] = ExportFormat.json,
     parameters: Annotated[
         int | None,
-        Query(description="recompute x, y, z with this stored parameter set (from q_deg)"),
+        Query(
+            ge=1, le=MAX_ID, description="recompute x, y, z with this stored parameter set (q_deg)"
+        ),
     ] = None,
 ) -> object:
-    """The session's points in capture order (mm and degrees), as JSON, the observations CSV
-    or PLY; with `parameters`, as that parameter set would have measured them."""
-    points = _points(context, session_id)
+    """The session's points in capture order (mm and degrees): as JSON a page at a time
+    (`limit`, `after`, `next`); as a file (csv, observations, joints, asc, ply) the whole
+    session, streamed.
+    With `parameters`, as that parameter set would have measured them."""
+    transform = None
     if parameters is not None:
-        points = recompute(points, parameters, context.parameters.parameter_set(parameters))
+        geometry = context.parameters.parameter_set(parameters)
+        transform = functools.partial(recompute, parameter_set_id=parameters, parameters=geometry)
     if export is ExportFormat.json:
-        return {"points": [p.to_dict() for p in points]}
-    points = with_directions(points, context.parameters.parameter_set)
-    if export is ExportFormat.ply:
-        ids = {p.parameter_set_id for p in points}
-        comment = f"aacmm-daemon session {session_id}, mm, parameter sets {sorted(ids)}"
-        chunks = points_ply(points, comment)
-    else:
-        chunks = {
-            ExportFormat.csv: measured_csv,
-            ExportFormat.observations: observations_csv,
-            ExportFormat.joints: joints_csv,
-            ExportFormat.asc: points_asc,
-        }[export](points)
+        rows = context.store.points(session_id, int(page.after), page.fetch)
+        if rows is None:
+            raise NotFoundError(f"session {session_id} does not exist")
+        points, following = page.cut(request, rows, lambda p: p.id)
+        if transform is not None:
+            points = list(transform(points))
+        return {"points": [p.to_dict() for p in points], "next": following}
+    directions = functools.partial(with_directions, parameters=context.parameters.parameter_set)
+
+    def prepared(page: Sequence[StoredPoint]) -> list[StoredPoint]:
+        return directions(page if transform is None else transform(page))
+
+    stream = session_points(context.store, session_id, prepared)
     media_type, extension = EXPORT_FILES[export]
-    return Response(
-        "".join(chunks),
-        media_type=media_type,
-        headers={"Content-Disposition": f'inline; filename="session-{session_id}.{extension}"'},
-    )
+    render: Renderer = {
+        ExportFormat.csv: measured_csv,
+        ExportFormat.observations: observations_csv,
+        ExportFormat.joints: joints_csv,
+        ExportFormat.asc: points_asc,
+        ExportFormat.ply: functools.partial(_ply, session_id=session_id),
+    }[export]
+    return export_response(render, stream, media_type, f"session-{session_id}.{extension}")
+
+
+def _ply(points: Iterator[StoredPoint], session_id: int) -> Chunks:
+    kept = list(points)  # the PLY header states the vertex count
+    ids = {p.parameter_set_id for p in kept}
+    return points_ply(kept, f"aacmm-daemon session {session_id}, mm, parameter sets {sorted(ids)}")
 
 
 @router.get("/{session_id}/points/{point_id}", response_model=CapturedPoint, responses=NOT_FOUND)
-def get_point(session_id: int, point_id: int, context: Context) -> dict[str, object]:
+def get_point(session_id: PathId, point_id: PathId, context: Context) -> dict[str, object]:
     """One stored point: position (mm), joint angles (degrees), raw counts, times, reference."""
     point = context.store.point(session_id, point_id)
     if point is None:
@@ -199,7 +215,7 @@ def get_point(session_id: int, point_id: int, context: Context) -> dict[str, obj
 
 @router.patch("/{session_id}/points/{point_id}", response_model=CapturedPoint, responses=NOT_FOUND)
 def annotate_point(
-    session_id: int, point_id: int, body: NoteUpdate, context: Context
+    session_id: PathId, point_id: PathId, body: NoteUpdate, context: Context
 ) -> dict[str, object]:
     """Set or clear the point's note (e.g. 'mis-trigger', 'cone A, articulation 3')."""
     point = context.store.annotate_point(session_id, point_id, body.note)
@@ -209,7 +225,7 @@ def annotate_point(
 
 
 @router.delete("/{session_id}/points/{point_id}", status_code=204, responses=NOT_FOUND)
-def delete_point(session_id: int, point_id: int, context: Context) -> Response:
+def delete_point(session_id: PathId, point_id: PathId, context: Context) -> Response:
     """Delete a point (a mis-trigger); its id is never reused."""
     if not context.store.delete_point(session_id, point_id):
         raise NotFoundError(f"session {session_id} has no point {point_id}")
