@@ -62,7 +62,9 @@ def test_a_large_session_streams_across_store_pages(http: httpx.Client, monkeypa
     for i in range(5):
         body = {"reference_mm": [float(i), 1.0, 2.0]}
         assert http.post(f"/v1/sessions/{session}/points", json=body).status_code == 201
-    rows = http.get(f"/v1/sessions/{session}/points", params={"format": "csv"}).text.splitlines()
+    rows = http.get(
+        f"/v1/sessions/{session}/points", params={"format": "observations"}
+    ).text.splitlines()
     assert [row.split(",")[6] for row in rows[1:]] == [repr(float(i)) for i in range(5)]
 
 
