@@ -8,7 +8,6 @@ returns the point already stored, even when the session has been closed since.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import sqlite3
 from collections.abc import Callable, Sequence
@@ -212,9 +211,9 @@ def calibration_points(conn: sqlite3.Connection, session_id: int) -> Calibration
         (session_id,),
     ).fetchall()
     ids = tuple(int(row[0]) for row in rows)
-    q = json.loads("[" + ",".join(row[1] for row in rows) + "]")
-    references = json.loads("[" + ",".join(row[2] for row in rows) + "]")
-    temperatures = json.loads("[" + ",".join(row[3] for row in rows) + "]")
+    q, references, temperatures = (
+        load_json("[" + ",".join(row[column] for row in rows) + "]") for column in (1, 2, 3)
+    )
     referenced = [r is not None for r in references]
     xyz = [r if r is not None else [math.nan] * 3 for r in references]
     return CalibrationPoints(
