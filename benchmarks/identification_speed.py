@@ -10,7 +10,8 @@ identify() includes everything its report needs (robust check, full covariance, 
 workspace error, variance components, warnings). `service` is the 2,000-point calibration as
 POST /v1/calibrations runs it in its worker thread (CalibrationService.run on a real SQLite
 store: load the points, identify, store the set and the report), reported against identify()
-alone. Figures: best-of-k wall time (interleaved), the ratios, the validation error each
+alone, and the time to write its response body (as the route does, against FastAPI's
+validation through the response model). Figures: best-of-k wall time (interleaved), the ratios, the validation error each
 reaches, and peak traced memory (tracemalloc, in separate runs so it does not slow the timed
 ones).
 
@@ -28,8 +29,11 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from fastapi.responses import JSONResponse
 from scipy.optimize import least_squares
 
+from aacmm_daemon.api.models.calibrations import CalibrationReport, report_payload
+from aacmm_daemon.api.routes.calibrations import report_response
 from aacmm_daemon.driver import PointPipeline
 from aacmm_daemon.kinematics import (
     PAPER_PARAMETERS,
@@ -119,6 +123,24 @@ def service_run(nominal: ParameterSet, q_deg: np.ndarray, reference: np.ndarray)
     return lambda: service.run([session.id])
 
 
+def response_bodies(record: object, repeats: int) -> tuple[float, float]:
+    """Best-of ms of the POST's response body: through the response model (what FastAPI does
+    with a returned dict) and as the route writes it, interleaved."""
+
+    def validated() -> object:
+        payload = CalibrationReport.model_validate(report_payload(record)).model_dump(mode="json")
+        return JSONResponse(payload)
+
+    pairs = [
+        (
+            timeit.timeit(validated, number=1),
+            timeit.timeit(lambda: report_response(record), number=1),
+        )
+        for _ in range(repeats)
+    ]
+    return tuple(min(column) * 1e3 for column in zip(*pairs, strict=True))  # type: ignore[return-value]
+
+
 def peak_mib(task: Callable[[], object]) -> float:
     tracemalloc.start()
     task()
@@ -177,6 +199,12 @@ def main() -> None:
                 f"  calibration service at {n} points (what the POST runs): "
                 f"{t_service * 1e3:.1f} ms against identify() {t_alone * 1e3:.1f} ms: "
                 f"{t_service / t_alone:.2f}x"
+            )
+            model_ms, written_ms = response_bodies(run(), repeats)
+            print(
+                f"  its response body: {written_ms:.1f} ms as the route writes it, against "
+                f"{model_ms:.1f} ms through the response model ({model_ms / written_ms:.1f}x); "
+                f"service + body {(t_service * 1e3 + written_ms) / (t_alone * 1e3):.2f}x identify()"
             )
 
 

@@ -6,6 +6,8 @@ import httpx
 import numpy as np
 from api_helpers import move_to, problem, truth
 
+from aacmm_daemon.api.models.calibrations import CalibrationReport
+
 POSES = 30
 BLUNDER = 11
 
@@ -52,6 +54,8 @@ def test_a_blunder_is_flagged_with_its_session_and_point_ids_and_deleting_it_cle
     assert trace["parameter_sets"]["identified"] == found["parameter_set_id"]
     stored = http.get(f"/v1/calibrations/{found['id']}").json()
     assert stored["points"] == found["points"]
+    # Written without the response model's per-point pass, the body is still exactly its form.
+    assert CalibrationReport.model_validate(found).model_dump(mode="json") == found == stored
 
     plain = http.post("/v1/calibrations", json={**body, "robust": "off"}).json()
     assert all(p["weight"] == 1.0 for p in plain["points"])

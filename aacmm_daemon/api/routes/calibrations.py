@@ -6,7 +6,8 @@ from functools import partial
 from typing import Annotated
 
 import anyio.to_thread
-from fastapi import APIRouter, Query, Request
+import pydantic_core
+from fastapi import APIRouter, Query, Request, Response
 
 from aacmm_daemon.api.dependencies import Context
 from aacmm_daemon.api.models.calibrations import (
@@ -17,10 +18,25 @@ from aacmm_daemon.api.models.calibrations import (
 )
 from aacmm_daemon.api.models.parameters import ParameterRecordModel
 from aacmm_daemon.api.problems import Problem
+from aacmm_daemon.store import CalibrationRecord
 
 router = APIRouter(prefix="/v1/calibrations", tags=["calibration"])
 
 NOT_FOUND = {404: {"model": Problem, "description": "no such calibration or session"}}
+
+
+def report_response(record: CalibrationRecord, status_code: int = 200) -> Response:
+    """The report as CalibrationReport documents it, its `points` written as stored.
+
+    Everything else goes through the model; the points (thousands of small objects, already
+    checked and strict JSON in the store) are not validated again one by one: through the
+    response model they cost 30 ms of a 2,000-point calibration, written directly 1 ms.
+    """
+    payload = report_payload(record)
+    points = payload.pop("points", [])
+    body = CalibrationReport.model_validate(payload).model_dump(mode="json")
+    body["points"] = points
+    return Response(pydantic_core.to_json(body), status_code, media_type="application/json")
 
 
 @router.post(
@@ -62,7 +78,7 @@ async def calibrate(body: CalibrationRequest, request: Request, context: Context
         temperatures_c=body.temperatures_c,
     )
     record = await anyio.to_thread.run_sync(run, limiter=request.app.state.calibration_limiter)
-    return report_payload(record)
+    return report_response(record, 201)
 
 
 @router.get("", response_model=CalibrationList)
@@ -74,7 +90,7 @@ def list_calibrations(context: Context) -> object:
 @router.get("/{calibration_id}", response_model=CalibrationReport, responses=NOT_FOUND)
 def get_calibration(calibration_id: int, context: Context) -> object:
     """One calibration report: identified parameters, residuals before and after (mm)."""
-    return report_payload(context.calibrations.record(calibration_id))
+    return report_response(context.calibrations.record(calibration_id))
 
 
 @router.post(
