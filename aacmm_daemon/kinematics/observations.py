@@ -50,6 +50,11 @@ class ResidualBlock(Protocol):
         """Weighted residuals (m,), arm Jacobian (m, 27) and nuisance Jacobian (m, k)."""
         ...
 
+    def residuals(self, parameters: ParameterSet, nuisance: np.ndarray) -> np.ndarray:
+        """The weighted residuals of `linearise` alone, from a forward pass (a trial step the
+        solver expects to be the last is judged on them, without a Jacobian)."""
+        ...
+
     def generic_jacobian(
         self, parameters: ParameterSet
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -238,6 +243,9 @@ class ReferencePoints:
         residuals = points.reshape(-1) - self._reference
         arm = jac.reshape(jac.shape[0], -1).T
         return self._weigh(residuals), self._weigh(arm), np.zeros((self.equations, 0))
+
+    def residuals(self, parameters: ParameterSet, nuisance: np.ndarray) -> np.ndarray:
+        return self._weigh(self.errors(parameters).T.reshape(-1))
 
     def generic_jacobian(
         self, parameters: ParameterSet

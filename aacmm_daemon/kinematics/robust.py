@@ -190,6 +190,9 @@ class Reweighted:
         root = self._root
         return r * root, arm * root[:, None], own * root[:, None]
 
+    def residuals(self, parameters: ParameterSet, nuisance: np.ndarray) -> np.ndarray:
+        return self.block.residuals(parameters, nuisance) * self._root
+
 
 def row_weights(
     weights: np.ndarray, groups: Groups, blocks: list[ResidualBlock]

@@ -120,6 +120,10 @@ class FixedPoints:
         scale = self._row_scale
         return residuals * scale, arm * scale[:, None], own * scale[:, None]
 
+    def residuals(self, parameters: ParameterSet, nuisance: np.ndarray) -> np.ndarray:
+        touches = self.errors(parameters, nuisance).T.reshape(-1)
+        return np.concatenate([touches, self.length_errors(nuisance)]) * self._row_scale
+
     def generic_jacobian(
         self, parameters: ParameterSet
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -11,13 +11,16 @@ fixed point J^T r = 0 is computed to full precision whatever the step's accuracy
 follows Nielsen (1999). The iteration starts undamped: from a nominal geometry the linearisation
 is good and Gauss–Newton converges quadratically to the rounding floor. Trial points are
 linearised at once; from a nominal start nearly every step is taken, so no separate residual
-pass is needed.
+pass is needed, except for the last one.
 
 Convergence, on the step's effect on the residuals in rms over the equations (mm for
 reference points): either that effect is below `step_tolerance` (1e-10 mm by default, a
 thousandth of a nanometre, against 1e-13 mm of rounding in a 1 m coordinate), or an undamped
 step contracted so fast (effect^2 / previous effect below the tolerance) that the next one
-would be. The last step is taken and the solver stops.
+would be. The last step is taken and the solver stops. When that is known before a step is
+tried (undamped, and this step already small enough), the step is judged on a forward pass
+alone: the end point keeps the Jacobian of the point before, a change of the order of that
+step (below a nanometre) in the uncertainty figures computed from it, none in the optimum.
 """
 
 from __future__ import annotations
@@ -136,6 +139,16 @@ class _Problem:
     def accept(self, step: np.ndarray) -> None:
         self.vector, self.nuisance = self._moved(step)
 
+    def trial(self, step: np.ndarray, held: _Linearised) -> _Linearised:
+        """After `step`, the residuals and cost from a forward pass, with `held`'s Jacobian."""
+        parameters, nuisance = self.state(step)
+        residuals = [b.residuals(parameters, n) for b, n in zip(self.blocks, nuisance, strict=True)]
+        pieces = tuple(
+            (r, arm, own) for r, (_, arm, own) in zip(residuals, held.pieces, strict=True)
+        )
+        cost = float(sum(r @ r for r in residuals))
+        return held._replace(cost=cost, pieces=pieces)
+
     def linearise(
         self, step: np.ndarray | None = None, given: Sequence[Linearisation] | None = None
     ) -> _Linearised:
@@ -201,7 +214,9 @@ def solve(
                 problem.accept(dz / scales)
                 converged = True
                 break
-            trial = problem.linearise(dz / scales)
+            # Undamped and contracting: the next step is at most step * (step / previous).
+            last = damping == 0.0 and step_mm * step_mm <= step_tolerance * previous
+            trial = problem.trial(dz / scales, current) if last else problem.linearise(dz / scales)
             evaluations += 1
             if trial.cost < cost:
                 predicted = -float(2.0 * slope @ dz + effect)
@@ -211,8 +226,7 @@ def solve(
                 cost, normal, gradient = trial.cost, trial.normal, trial.gradient
                 damping *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 growth = 2.0
-                # Undamped and contracting: the next step is at most step * (step / previous).
-                converged = damping == 0.0 and step_mm * step_mm <= step_tolerance * previous
+                converged = last
                 previous = step_mm
                 break
             damping = damping * growth if damping > 0 else 1e-3 * rows

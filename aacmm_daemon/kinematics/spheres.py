@@ -98,6 +98,9 @@ class Spheres:
         scale = self._row_scale
         return radial * scale, arm * scale[:, None], own * scale[:, None]
 
+    def residuals(self, parameters: ParameterSet, nuisance: np.ndarray) -> np.ndarray:
+        return self.radial_errors(parameters, nuisance) * self._row_scale
+
     def generic_jacobian(
         self, parameters: ParameterSet
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
