@@ -9,6 +9,16 @@
   as trace(I^-1 M) per pose against the same figure for uniform random poses (= the
   identifiable parameter count). Over a workspace the random poses are drawn from, no design
   can beat random by more than this factor in variance.
+- Why 30 guided poses cannot match 50 random ones: the expected validation rms of a design is
+  sigma sqrt(trace(I^-1 M)) (M over the same workspace sample: the guidance criterion is that
+  figure, I-optimality), without the sampling noise of a few seeds. For 50 random poses it is
+  averaged over many draws (the inverse of a 50-pose information is inflated by the finite
+  sample); no N-pose design can go below sigma sqrt(bound / N). Hence the fewest poses any
+  design needs to match 50 random ones.
+
+The comparison is fair: the same noise (seeded per seed), the same validation sample and true
+geometry for every design, and random poses drawn from the distribution of the workspace
+sample (uniform in the joint ranges, probe above the mounting plane).
 
     python benchmarks/pose_guidance.py
 """
@@ -28,6 +38,7 @@ from aacmm_daemon.kinematics.workspace import DEFAULT_WORKSPACE
 
 NOISE_MM = 0.005
 SEEDS = range(6)
+DRAWS = 300
 NOMINAL, TRUTH = ParameterSet.nominal(), paper_truth()
 SAMPLE = DEFAULT_WORKSPACE.sample(NOMINAL)
 TRUE_SAMPLE = probe_points(TRUTH, SAMPLE)
@@ -44,6 +55,13 @@ def validation_rms(q: np.ndarray, seed: int) -> float:
     fitted = identify(NOMINAL, q, reference, robust="off").parameters
     errors = probe_points(fitted, SAMPLE) - TRUE_SAMPLE
     return float(np.sqrt(np.mean(np.sum(errors**2, axis=1))))
+
+
+def expected_rms(q: np.ndarray, columns: list[int], moment: np.ndarray) -> float:
+    """sigma sqrt(trace(I^-1 M)), mm: what validation_rms estimates, without noise sampling."""
+    jac = _jacobians(NOMINAL, columns, q)
+    information = np.einsum("nca,ncb->ab", jac, jac)
+    return NOISE_MM * float(np.sqrt(np.trace(np.linalg.solve(information, moment))))
 
 
 def pooled(values: list[float]) -> float:
@@ -100,6 +118,22 @@ def main() -> None:
         f"for uniform random poses: at most {parameters / best:.2f}x fewer poses for the same "
         "workspace variance"
     )
+    columns = [INDEX[n] for n in analyse_identifiability(NOMINAL).kept]
+    moment_jac = _jacobians(NOMINAL, columns, SAMPLE)
+    moment = np.einsum("nca,ncb->ab", moment_jac, moment_jac) / len(SAMPLE)
+    draws = [reachable(50, np.random.default_rng(2000 + k)) for k in range(DRAWS)]
+    random_mse = float(np.mean([expected_rms(q, columns, moment) ** 2 for q in draws]))
+    print(f"expected validation rms, sigma sqrt(trace(I^-1 M)), sigma {1e3 * NOISE_MM:.0f} µm:")
+    print(f"  50 random poses, mean over {DRAWS} draws: {1e3 * np.sqrt(random_mse):.2f} µm")
+    for count in (30, 40):
+        floor = NOISE_MM * np.sqrt(best / count)
+        print(
+            f"  {count} guided poses: {1e3 * expected_rms(guided[:count], columns, moment):.2f} µm;"
+            f" no {count}-pose design below {1e3 * floor:.2f} µm "
+            f"({floor / np.sqrt(random_mse):.2f}x the random 50)"
+        )
+    fewest = int(np.ceil(best * NOISE_MM**2 / random_mse))
+    print(f"  fewest poses any design needs to match 50 random in expectation: {fewest}")
 
 
 if __name__ == "__main__":
