@@ -286,7 +286,7 @@ class Store:
         return self._db.write(
             results.add_calibration,
             self._clock,
-            values.dump_json("report", values.mapping("report", report)),
+            values.dump_json("report", values.mapping("report", report), report=True),
             values.integers("session_ids", session_ids),
             values.integers("validation_session_ids", validation_session_ids),
             values.optional_integer("parameter_set_id", parameter_set_id),
@@ -313,7 +313,7 @@ class Store:
             values.integer("session_id", session_id),
             values.optional_integer("parameter_set_id", parameter_set_id),
             values.text("kind", kind),
-            values.dump_json("result", values.mapping("result", result)),
+            values.dump_json("result", values.mapping("result", result), report=True),
         )
 
     def verifications(self, session_id: int | None = None) -> list[VerificationRecord]:

@@ -88,19 +88,22 @@ def _array_to_list(value: Any) -> Any:
     raise TypeError(f"a {type(value).__name__} cannot be stored as JSON")
 
 
-def dump_json(name: str, value: Any) -> str:
+def dump_json(name: str, value: Any, *, report: bool = False) -> str:
     """Strict JSON text; arrays (anything with `tolist`) become lists.
 
-    pydantic's Rust encoder writes the same shortest round-trip floats as `json` five times
-    faster (a 2,000-point calibration report: 3 ms, not 15); anything it would write that is
-    not strict JSON (NaN, Infinity) or cannot write goes through `json`, for its exact error.
+    A `report` (a document this package built: JSON types, numpy values) goes through
+    pydantic's Rust encoder, which writes the same round-trip floats as `json` five times
+    faster (a 2,000-point calibration report: 3 ms, not 15) but would also write sets, bytes
+    or non-string keys that `json` refuses; anything in it that is not strict JSON (NaN,
+    Infinity) or that it cannot write goes through `json`, for its exact error.
     """
-    try:
-        text = pydantic_core.to_json(value, fallback=_array_to_list)
-        if b"NaN" not in text and b"Infinity" not in text:
-            return text.decode()
-    except pydantic_core.PydanticSerializationError:
-        pass
+    if report:
+        try:
+            text = pydantic_core.to_json(value, fallback=_array_to_list)
+            if b"NaN" not in text and b"Infinity" not in text:
+                return text.decode()
+        except pydantic_core.PydanticSerializationError:
+            pass
     try:
         return json.dumps(value, allow_nan=False, default=_array_to_list, separators=(",", ":"))
     except (TypeError, ValueError) as exc:
