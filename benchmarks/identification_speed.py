@@ -11,9 +11,9 @@ workspace error, variance components, warnings). `service` is the 2,000-point ca
 POST /v1/calibrations runs it in its worker thread (CalibrationService.run on a real SQLite
 store: load the points, identify, store the set and the report), reported against identify()
 alone, and the time to write its response body (as the route does, against FastAPI's
-validation through the response model). Figures: best-of-k wall time (interleaved), the ratios, the validation error each
-reaches, and peak traced memory (tracemalloc, in separate runs so it does not slow the timed
-ones).
+validation through the response model). Figures: best-of-k wall time (interleaved), the
+ratios, the validation error each reaches, and peak traced memory (tracemalloc, in separate
+runs so it does not slow the timed ones).
 
     python benchmarks/identification_speed.py
 """
@@ -56,6 +56,8 @@ from aacmm_daemon.store import Store
 
 SIZES = (50, 2_000, 10_000)
 SERVICE_POSES = 2_000
+SERVICE_REPEATS = 9
+"""Pairs of (service, identify) runs: about 0.1 s each, so enough for a steady best-of."""
 IDENTIFIABLE = tuple(n for n in PAPER_PARAMETERS if n not in ("theta6", "alpha6"))
 """The paper's 25 minus the structurally dependent pair identify() fixes on this arm."""
 
@@ -192,7 +194,7 @@ def main() -> None:
             run = service_run(nominal, q, ref)
             pairs = [
                 (timeit.timeit(run, number=1), timeit.timeit(ours, number=1))
-                for _ in range(repeats)
+                for _ in range(SERVICE_REPEATS)
             ]
             t_service, t_alone = (min(column) for column in zip(*pairs, strict=True))
             print(
@@ -200,7 +202,7 @@ def main() -> None:
                 f"{t_service * 1e3:.1f} ms against identify() {t_alone * 1e3:.1f} ms: "
                 f"{t_service / t_alone:.2f}x"
             )
-            model_ms, written_ms = response_bodies(run(), repeats)
+            model_ms, written_ms = response_bodies(run(), SERVICE_REPEATS)
             print(
                 f"  its response body: {written_ms:.1f} ms as the route writes it, against "
                 f"{model_ms:.1f} ms through the response model ({model_ms / written_ms:.1f}x); "
