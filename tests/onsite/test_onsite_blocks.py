@@ -7,14 +7,16 @@ import numpy as np
 import pytest
 
 from aacmm_daemon.emulator import scenarios
-from aacmm_daemon.kinematics import ObservationSet, ParameterSet
+from aacmm_daemon.kinematics import ObservationSet, ParameterSet, probe_points
 from aacmm_daemon.kinematics.jacobian import (
     INDEX,
     PARAMETER_COUNT,
     from_internal,
     internal_vector,
 )
+from aacmm_daemon.kinematics.observations import ReferencePoints
 from aacmm_daemon.kinematics.parameters import PARAMETER_NAMES, is_angle
+from aacmm_daemon.kinematics.robust import Reweighted
 
 LENGTH_STEP, ANGLE_STEP = 1e-4, 1e-6
 """mm and rad: a µm-sized move of the probe, so that rounding (1e-13 mm) and the curvature of a
@@ -112,3 +114,26 @@ def test_a_turn_leaves_sphere_residuals_alone_and_the_radius_fixes_scale(
     # Every sphere has the default uncertainty, which is then the unit: the weights are 1.
     radii = np.concatenate([[s.center_radius_mm] * len(s.q_deg) for s in spheres.spheres])
     np.testing.assert_allclose(jacobian @ scale, residuals + radii, atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["fixed points with distances", "spheres", "reference points"])
+def test_forward_only_residuals_are_those_of_the_linearisation(
+    kind: str,
+    onsite: scenarios.Scenario,
+    spheres: scenarios.Scenario,
+    nominal: ParameterSet,
+    truth: ParameterSet,
+) -> None:
+    """The solver judges its last step on `residuals` alone: they must be `linearise`'s, for
+    every kind, with robust weights too (a different formulation: 1e-12 mm, not bitwise)."""
+    rng = np.random.default_rng(8)
+    if kind == "reference points":
+        q = rng.uniform(-150.0, 150.0, (40, 6))
+        block = ReferencePoints(q, probe_points(truth, q), rng.uniform(0.5, 2.0, 40))
+    else:
+        block = _block(onsite if kind == "fixed points with distances" else spheres)
+    nuisance = block.nuisance_start(nominal) + rng.normal(0.0, 1.0, len(block.nuisance_names))
+    weighted = Reweighted(block, rng.uniform(0.0, 1.0, block.equations))
+    for each in (block, weighted):
+        expected = each.linearise(nominal, nuisance)[0]
+        assert np.abs(each.residuals(nominal, nuisance) - expected).max() < 1e-10
