@@ -1,11 +1,11 @@
 """Guided capture against random poses, validation RMS over the workspace sample, one run.
 
-- From scratch: 30 guided poses (A-optimal greedy, kinematics/guidance.py) against 50 random
+- From scratch: 30 guided poses (I-optimal greedy, kinematics/guidance.py) against 50 random
   reachable poses, both fitted at the same reference noise; and how many guided poses reach
   the 50 random poses' validation RMS.
 - From a weak start (40 poses with joint 2 held at 30 ± 1°): 10 guided poses added against 10
   random ones.
-- The bound: the A-optimal approximate design over the candidates (multiplicative algorithm),
+- The bound: the I-optimal approximate design over the candidates (multiplicative algorithm),
   as trace(I^-1 M) per pose against the same figure for uniform random poses (= the
   identifiable parameter count). Over a workspace the random poses are drawn from, no design
   can beat random by more than this factor in variance.
@@ -114,7 +114,7 @@ def main() -> None:
     best = bound()
     parameters = len(analyse_identifiability(NOMINAL).kept)
     print(
-        f"A-optimal approximate design: trace(I^-1 M) = {best:.1f} per pose against {parameters} "
+        f"I-optimal approximate design: trace(I^-1 M) = {best:.1f} per pose against {parameters} "
         f"for uniform random poses: at most {parameters / best:.2f}x fewer poses for the same "
         "workspace variance"
     )

@@ -2,7 +2,7 @@
 
 Reads the poses captured so far (q1_deg..q6_deg columns of --joints; none: start from
 scratch) and prints JSON: the predicted workspace error now, and --count suggested poses in
-order, each with the predicted error once it is added (A-optimal greedy design over a seeded
+order, each with the predicted error once it is added (I-optimal greedy design over a seeded
 set of reachable candidate poses within the joint ranges). --out writes the suggested poses as
 a joints CSV (q1_deg..q6_deg) to capture them in that order.
 """
@@ -14,7 +14,7 @@ import json
 import sys
 from pathlib import Path
 
-HELP = "suggest the next calibration poses (A-optimal) and the predicted workspace error"
+HELP = "suggest the next calibration poses (I-optimal) and the predicted workspace error"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -1,7 +1,7 @@
 """Pose guidance: which poses to capture next so the calibration's workspace error drops most.
 
-A-optimal greedy design on the reference-point information: with I = sum J_i^T J_i over the
-poses so far (J the probe point's Jacobian in the identifiable parameters, per unit noise) and
+I-optimal (integrated-variance) greedy design on the reference-point information: with
+I = sum J_i^T J_i over the poses so far (J the probe point's Jacobian in the identifiable parameters, per unit noise) and
 M the mean J^T J over the workspace sample, the predicted workspace variance is
 sigma^2 trace(I^-1 M). A candidate pose with Jacobian J lowers it by
 sigma^2 trace((1 + J I^-1 J^T)^-1 J I^-1 M I^-1 J^T) (a rank-3 update), evaluated for every
@@ -65,7 +65,7 @@ class Guidance:
                 for q, error in self.suggestions
             ],
             "joint_coverage": coverage_entries(self.coverage),
-            "criterion": "A-optimal greedy: each suggestion is the candidate that most lowers "
+            "criterion": "I-optimal greedy: each suggestion is the candidate that most lowers "
             "the mean predicted point variance over the workspace sample",
             "candidates": {
                 "count": self.candidates,

@@ -26,7 +26,7 @@ class Suggestion(Response):
 
 
 class GuidanceModel(Response):
-    """Suggested next poses, best first, from an A-optimal greedy design."""
+    """Suggested next poses, best first, from an I-optimal (integrated-variance) greedy design."""
 
     model_config = ConfigDict(extra="allow")
 
@@ -59,7 +59,7 @@ async def guidance(
 ) -> object:
     """The poses to capture next so the calibration's predicted workspace error drops most.
 
-    Greedy A-optimal selection over a seeded set of reachable candidate poses within the joint
+    Greedy I-optimal selection over a seeded set of reachable candidate poses within the joint
     ranges, given the session's poses so far (any kind: their joint angles count). Each
     suggestion carries the predicted workspace error once it is captured."""
     run = partial(
