@@ -1,9 +1,9 @@
 """Pose guidance: which poses to capture next so the calibration's workspace error drops most.
 
 I-optimal (integrated-variance) greedy design on the reference-point information: with
-I = sum J_i^T J_i over the poses so far (J the probe point's Jacobian in the identifiable parameters, per unit noise) and
-M the mean J^T J over the workspace sample, the predicted workspace variance is
-sigma^2 trace(I^-1 M). A candidate pose with Jacobian J lowers it by
+I = sum J_i^T J_i over the poses so far (J the probe point's Jacobian in the identifiable
+parameters, per unit noise) and M the mean J^T J over the workspace sample, the predicted
+workspace variance is sigma^2 trace(I^-1 M). A candidate pose with Jacobian J lowers it by
 sigma^2 trace((1 + J I^-1 J^T)^-1 J I^-1 M I^-1 J^T) (a rank-3 update), evaluated for every
 candidate at once; the best is added and the step repeated. Candidates are a seeded draw of
 reachable poses within the joint ranges (workspace.py). With fewer poses than unknowns the
