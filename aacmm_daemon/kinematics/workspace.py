@@ -15,11 +15,14 @@ from typing import Any
 
 import numpy as np
 
+from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.forward import probe_points
 from aacmm_daemon.kinematics.parameters import JOINTS, PARAMETER_NAMES, ParameterSet
 
 JOINT_RANGES_DEG: tuple[tuple[float, float], ...] = ((-180.0, 180.0),) * JOINTS
 WORKSPACE_POSES = 500
+MAX_DRAWS = 20
+"""Draws of 2 x WORKSPACE_POSES before a geometry is judged to have no workspace at all."""
 WORKSPACE_SEED = 20261217
 
 
@@ -53,11 +56,19 @@ class Workspace:
             rng = np.random.default_rng(self.seed)
             found: list[np.ndarray] = []
             total = 0
-            while total < self.poses:
+            for _ in range(MAX_DRAWS):
                 q = self.draw(2 * self.poses, rng)
                 q = q[probe_points(parameters, q)[:, 2] >= 0.0]
                 found.append(q)
                 total += len(q)
+                if total >= self.poses:
+                    break
+            else:
+                raise CalibrationError(
+                    f"this geometry puts the probe tip above the mounting plane in only {total} "
+                    f"of {MAX_DRAWS * 2 * self.poses} poses drawn within the joint ranges: no "
+                    "workspace to predict the error over (is d1 or the probe offset wrong?)"
+                )
             self._cache.clear()
             self._cache[key] = np.vstack(found)[: self.poses]
         return self._cache[key]

@@ -46,7 +46,13 @@ class GuidanceModel(Response):
 @router.get(
     "/{session_id}/guidance",
     response_model=GuidanceModel,
-    responses={404: {"model": Problem, "description": "no such session"}},
+    responses={
+        404: {"model": Problem, "description": "no such session"},
+        422: {
+            "model": Problem,
+            "description": "the active geometry has no reachable workspace to guide over",
+        },
+    },
 )
 async def guidance(
     session_id: Annotated[int, Path(ge=1, le=2**63 - 1)],
