@@ -186,8 +186,11 @@ def test_points_that_overflow_are_a_503_and_the_stream_lives_on(
     async def point_after_the_overflow() -> dict[str, Any]:
         async with websockets.connect(f"{emulated.ws_url}/v1/points/stream?rate_hz=0") as ws:
             model.set(999_999, overflowing_set())
-            try:
-                await asyncio.sleep(0.05)
+            unencodable = emulated.context.streams.stats
+            try:  # until the stream has met a point it cannot encode
+                await asyncio.to_thread(
+                    wait_until, lambda: unencodable()["unencodable_messages"], 30
+                )
             finally:
                 model.set(active_id, active)
                 restored = time.time()

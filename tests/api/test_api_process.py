@@ -68,12 +68,15 @@ def served(tmp_path: Path) -> Iterator[Served]:
     started.stop()
 
 
-def announced_triggers(ws_url: str, found: list[int], stop: threading.Event) -> None:
+def announced_triggers(
+    ws_url: str, found: list[int], stop: threading.Event, connected: threading.Event
+) -> None:
     """Point ids of the triggers the stream announced (until the daemon dies)."""
 
     async def listen() -> None:
         try:
             async with websockets.connect(f"{ws_url}/v1/points/stream?rate_hz=1") as ws:
+                connected.set()
                 while not stop.is_set():
                     message = json.loads(await ws.recv())
                     if message["type"] == "trigger":
@@ -88,11 +91,13 @@ def test_kill_9_while_capturing_loses_no_acknowledged_point(tmp_path: Path, serv
     with httpx.Client(base_url=served.base_url, timeout=10) as http:
         session_id = http.post("/v1/sessions", json={"name": "crash"}).json()["id"]
         announced: list[int] = []
-        stop = threading.Event()
+        stop, connected = threading.Event(), threading.Event()
         ws_url = served.base_url.replace("http", "ws")
-        listener = threading.Thread(target=announced_triggers, args=(ws_url, announced, stop))
+        listener = threading.Thread(
+            target=announced_triggers, args=(ws_url, announced, stop, connected)
+        )
         listener.start()
-        time.sleep(0.2)
+        assert connected.wait(30), "the stream listener never connected"
         acknowledged: list[int] = []
         killed = False
         try:
