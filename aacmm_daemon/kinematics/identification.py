@@ -36,13 +36,8 @@ from aacmm_daemon.kinematics.block_stack import (
     residual_report,
     states,
 )
-from aacmm_daemon.kinematics.error_model import (
-    BLOCK_NAMES,
-    ErrorModelError,
-    model_label,
-    parse_model,
-)
 from aacmm_daemon.kinematics.errors import CalibrationError
+from aacmm_daemon.kinematics.free_parameters import free_names, model_blocks
 from aacmm_daemon.kinematics.identifiability import (
     RANK_TOLERANCE,
     Dependency,
@@ -53,7 +48,6 @@ from aacmm_daemon.kinematics.jacobian import column_index
 from aacmm_daemon.kinematics.observation_set import DEFAULT_UNCERTAINTY_MM, ObservationSet
 from aacmm_daemon.kinematics.observations import ObservationBlock, ReferencePoints, minimum_poses
 from aacmm_daemon.kinematics.parameters import (
-    PAPER_PARAMETERS,
     ParameterSet,
     is_angle,
 )
@@ -115,50 +109,6 @@ class IdentificationResult:
     def to_dict(self) -> dict[str, Any]:
         """The calibration report JSON of docs/interfaces.md (and a little more)."""
         return report_dict(self)
-
-
-def _free_names(
-    free: Sequence[str] | str | None, nominal: ParameterSet, blocks: Sequence[str]
-) -> tuple[str, ...]:
-    """The free list (default: the paper's 25 and every term of the model's blocks)."""
-    if free is None:
-        names: tuple[str, ...] = (*PAPER_PARAMETERS, *(n for b in blocks for n in BLOCK_NAMES[b]))
-    elif isinstance(free, str):
-        names = tuple(n.strip() for n in free.split(",") if n.strip())
-    else:
-        names = tuple(free)
-    index = column_index(nominal)
-    unknown = [n for n in names if n not in index]
-    if unknown:
-        raise CalibrationError(
-            f"unknown parameter name(s) in the free list: {', '.join(map(repr, unknown))}; "
-            f"known names for model {model_label(nominal.terms.blocks)} are "
-            f"{', '.join(nominal.names)}"
-        )
-    if not names:
-        raise CalibrationError("the free list is empty: name at least one parameter to identify")
-    chosen = set(names)
-    return tuple(n for n in nominal.names if n in chosen)
-
-
-def model_blocks(nominal: ParameterSet, model: str | Sequence[str] | None) -> tuple[str, ...]:
-    """The blocks `model` ("dh+harmonics+compliance"...) identifies; default: the nominal's.
-
-    A block of the nominal outside the model still acts, held at its nominal values."""
-    if model is None:
-        return nominal.terms.blocks
-    try:
-        blocks = parse_model(model)
-    except ErrorModelError as exc:
-        raise CalibrationError(str(exc)) from None
-    compliance = nominal.terms.compliance
-    if "compliance" in blocks and (compliance is None or not any(compliance.masses_kg)):
-        raise CalibrationError(
-            "model with compliance: the nominal set states no link masses, so there is no "
-            "gravity moment to identify a stiffness against; add a 'compliance' block with "
-            "each link's mass_kg (and probe_mass_kg) to the nominal set"
-        )
-    return blocks
 
 
 @dataclass(frozen=True)
@@ -354,7 +304,7 @@ def identify(
     blocks = model_blocks(nominal, model)
     nominal = nominal.with_blocks(blocks)
     index = column_index(nominal)
-    names = _free_names(free, nominal, blocks)
+    names = free_names(free, nominal, blocks)
     data = _data(q_deg, reference_mm, observations, weights, uncertainty_mm)
     blocks = data.blocks
     checked = _validation(validation)
