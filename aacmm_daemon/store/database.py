@@ -172,6 +172,17 @@ class Database:
             jobs.put(job)
         return job.future.result()
 
+    def _open(self) -> sqlite3.Connection:
+        """A connection of the thread that calls this (autocommit; rows by column name)."""
+        conn = sqlite3.connect(
+            self.path,
+            isolation_level=None,
+            check_same_thread=True,
+            timeout=self._busy_timeout_ms / 1000,
+        )
+        conn.row_factory = sqlite3.Row
+        return conn
+
     def _settings(self, conn: sqlite3.Connection) -> None:
         conn.execute("PRAGMA synchronous = FULL")
         conn.execute("PRAGMA foreign_keys = ON")
@@ -179,13 +190,7 @@ class Database:
 
     def _run_reader(self, ready: Future[int]) -> None:
         try:
-            conn = sqlite3.connect(
-                self.path,
-                isolation_level=None,
-                check_same_thread=True,
-                timeout=self._busy_timeout_ms / 1000,
-            )
-            conn.row_factory = sqlite3.Row
+            conn = self._open()
             self._settings(conn)
             conn.execute("PRAGMA query_only = ON")
         except sqlite3.Error as exc:
@@ -205,13 +210,7 @@ class Database:
         except OSError as exc:
             raise StoreError(f"cannot create {self.path.parent}: {exc.strerror or exc}") from None
         health.check_file(self.path)
-        conn = sqlite3.connect(
-            self.path,
-            isolation_level=None,
-            check_same_thread=True,
-            timeout=self._busy_timeout_ms / 1000,
-        )
-        conn.row_factory = sqlite3.Row
+        conn = self._open()
         try:
             health.check_owner(conn, self.path, self._application_id)
             health.check_writable(conn, self.path, self._application_id)
