@@ -5,7 +5,11 @@ The daemon runs in its own process (as deployed) and the clients here; every fig
 next to a baseline measured in the same run:
 - trigger -> WebSocket client latency, p50 / p99 (the bar: p99 < 10 ms), from the instant the
   arm latched the trigger (the event's host_time) and from the HTTP request that fired it,
-  against a plain GET /healthz round trip;
+  against a plain GET /healthz round trip, and the latch p99 against a bare SQLite WAL commit
+  (synchronous=FULL) timed here on the same disk (the bar: <= 3x that p99 + 2 ms; a trigger
+  is committed before it is announced);
+- the daemon process's CPU at 1 kHz with one default-rate WebSocket client, against a process
+  running the same in-process emulator and only a bare pty read loop (the bar: <= 3x);
 - live points per second one WebSocket client receives unthrottled (?rate_hz=0), against the
   frame rate the arm produces, at the default 1 kHz and at a 10 kHz emulated arm;
 - POST /v1/calibrations latency for 50 and 2,000 points, against calling identify() on the
@@ -21,6 +25,7 @@ import os
 import re
 import resource
 import signal
+import sqlite3
 import statistics
 import subprocess
 import sys
@@ -46,9 +51,9 @@ LISTENING = re.compile(r"API listening on http://127\.0\.0\.1:(\d+)/")
 @contextmanager
 def daemon(
     rate_hz: int, workdir: Path, settings: dict[str, str] | None = None, nofile: int | None = None
-) -> Iterator[str]:
+) -> Iterator[tuple[str, int]]:
     """A daemon process on a free port, with extra AACMM_* `settings` and a `nofile` limit
-    (as LimitNOFILE= in the unit sets it); yields its base URL."""
+    (as LimitNOFILE= in the unit sets it); yields its base URL and process id."""
     workdir.mkdir(parents=True, exist_ok=True)
     config = workdir / "config.toml"
     config.write_text("")
@@ -77,7 +82,7 @@ def daemon(
         with httpx.Client(base_url=base) as http:
             while not http.get("/healthz").json()["connected"]:
                 time.sleep(0.05)
-        yield base
+        yield base, process.pid
     finally:
         process.send_signal(signal.SIGTERM)
         process.wait(30)
@@ -124,15 +129,70 @@ async def trigger_latency(base: str, count: int) -> tuple[list[float], list[floa
 
 
 async def stream_rate(base: str, seconds: float) -> float:
-    """Point messages per second one unthrottled client receives."""
+    """Points per second one unthrottled client receives (a "points" message counting as its
+    points)."""
     uri = base.replace("http", "ws") + "/v1/points/stream?rate_hz=0"
     async with websockets.connect(uri, max_queue=None) as ws:
         await ws.recv()
         received, started = 0, time.perf_counter()
         while (elapsed := time.perf_counter() - started) < seconds:
-            message = await ws.recv()
-            received += message.startswith('{"type":"point"')
+            received += points_in(await ws.recv())
     return received / elapsed
+
+
+def points_in(message: str | bytes) -> int:
+    """How many live points one stream message carries."""
+    decoded = json.loads(message)
+    return {"point": 1, "points": len(decoded.get("points", ()))}.get(decoded["type"], 0)
+
+
+def sqlite_commit_ms(directory: Path, count: int) -> list[float]:
+    """One-row commits to a WAL database with synchronous=FULL, as the store's are, in ms."""
+    db = sqlite3.connect(directory / "bare.sqlite3")
+    db.execute("PRAGMA journal_mode=WAL")
+    db.execute("PRAGMA synchronous=FULL")
+    db.execute("CREATE TABLE t (boot INTEGER, id INTEGER, x REAL, y REAL, z REAL)")
+    samples = []
+    for i in range(count):
+        started = time.perf_counter()
+        with db:
+            db.execute("INSERT INTO t VALUES (?, ?, ?, ?, ?)", (1, i, 1.0, 2.0, 3.0))
+        samples.append((time.perf_counter() - started) * 1e3)
+    db.close()
+    return samples
+
+
+def process_cpu_s(pid: int) -> float:
+    """User + system CPU seconds of a process so far, from /proc."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+async def daemon_cpu_percent(base: str, pid: int, seconds: float) -> float:
+    """The daemon's CPU (percent of one core) while one default-rate client reads the stream."""
+    async with websockets.connect(base.replace("http", "ws") + "/v1/points/stream") as ws:
+        await ws.recv()
+        cpu, started = process_cpu_s(pid), time.monotonic()
+        while time.monotonic() - started < seconds:
+            await ws.recv()
+        return 100.0 * (process_cpu_s(pid) - cpu) / (time.monotonic() - started)
+
+
+BARE_LOOP = """
+import sys, time
+sys.path.insert(0, sys.argv[1])
+from driver_pipeline import bare_read_loop
+cpu, started = time.process_time(), time.monotonic()
+bare_read_loop(float(sys.argv[2]))
+print(100.0 * (time.process_time() - cpu) / (time.monotonic() - started))
+"""
+
+
+def bare_loop_cpu_percent(seconds: float) -> float:
+    """A process that runs the emulated arm at 1 kHz on a pty and only reads it (the floor)."""
+    argv = [sys.executable, "-c", BARE_LOOP, str(REPO_ROOT / "benchmarks"), str(seconds)]
+    done = subprocess.run(argv, capture_output=True, text=True, check=True, cwd=REPO_ROOT)
+    return float(done.stdout.split()[-1])
 
 
 def arm_rate(base: str) -> float:
@@ -191,8 +251,7 @@ async def rate_during_calibration(base: str, session_id: int) -> float:
         async with websockets.connect(uri, max_queue=None) as ws:
             while not running.done():
                 try:
-                    await asyncio.wait_for(ws.recv(), 0.5)
-                    received += 1
+                    received += points_in(await asyncio.wait_for(ws.recv(), 0.5))
                 except TimeoutError:
                     continue
         elapsed = time.perf_counter() - started
@@ -208,7 +267,7 @@ def main() -> None:
     seconds = 2.0 if options.quick else 5.0
     counts = [50] if options.quick else [50, 2000]
     with tempfile.TemporaryDirectory(prefix="aacmm-bench-") as scratch:
-        with daemon(1000, Path(scratch) / "1k") as base:
+        with daemon(1000, Path(scratch) / "1k") as (base, pid):
             baseline = percentiles(healthz_round_trip(base, triggers))
             latch, request = (percentiles(s) for s in asyncio.run(trigger_latency(base, triggers)))
             print(f"daemon at {base}, emulated arm at 1 kHz ({triggers} triggers)")
@@ -221,13 +280,27 @@ def main() -> None:
                     f"(p50 x{p50 / baseline[0]:.1f} healthz; p99 bar 10 ms: "
                     f"{'met' if p99 < 10 else 'MISSED'})"
                 )
+            commit = percentiles(sqlite_commit_ms(Path(scratch), triggers))
+            bar = 3 * commit[1] + 2
+            print(
+                f"  bare SQLite WAL commit (synchronous=FULL, same disk) p50 {commit[0]:6.2f} ms  "
+                f"p99 {commit[1]:6.2f} ms; latch p99 x{latch[1] / commit[1]:.2f} of it "
+                f"(bar 3x + 2 ms = {bar:.2f} ms: {'met' if latch[1] <= bar else 'MISSED'})"
+            )
             received, produced = asyncio.run(stream_rate(base, seconds)), arm_rate(base)
             print(
                 f"  one WS client, rate_hz=0: {received:7.0f} points/s of {produced:7.0f} "
                 f"produced (ratio {received / produced:.3f})"
             )
+            used = asyncio.run(daemon_cpu_percent(base, pid, seconds))
+            floor = bare_loop_cpu_percent(seconds)
+            print(
+                f"  daemon CPU, one default-rate WS client: {used:6.2f} % of one core; "
+                f"emulator + bare pty read loop {floor:6.2f} %; ratio {used / floor:.2f} "
+                f"(bar 3x: {'met' if used <= 3 * floor else 'MISSED'})"
+            )
             calibration_figures(base, counts, 1 if options.quick else 3)
-        with daemon(10000, Path(scratch) / "10k") as base:
+        with daemon(10000, Path(scratch) / "10k") as (base, _):
             time.sleep(1.0)
             received, produced = asyncio.run(stream_rate(base, seconds)), arm_rate(base)
             print("emulated arm at 10 kHz")

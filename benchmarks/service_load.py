@@ -193,7 +193,7 @@ def _loop_throughput(seconds: float) -> None:
         settings = {"AACMM_UVLOOP": uvloop, "AACMM_READ_RATE_LIMIT_HZ": "0"}
         with (
             tempfile.TemporaryDirectory() as scratch,
-            daemon(1000, Path(scratch), settings) as base,
+            daemon(1000, Path(scratch), settings) as (base, _),
         ):
             rates[name] = asyncio.run(_load(base, seconds)) / seconds
     print(
@@ -229,7 +229,7 @@ def main() -> int:
         settings["AACMM_READ_RATE_LIMIT_HZ"] = str(args.read_limit_hz)
     with (
         tempfile.TemporaryDirectory() as scratch,
-        daemon(1000, Path(scratch), settings, nofile=NOFILE) as base,
+        daemon(1000, Path(scratch), settings, nofile=NOFILE) as (base, _),
     ):
         idle_latencies, idle_rate = asyncio.run(_measure(base, args.seconds))
         loaded_latencies, loaded_rate, polls = _loaded(base, args.seconds)

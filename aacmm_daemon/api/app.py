@@ -18,7 +18,7 @@ from aacmm_daemon.api import problems
 from aacmm_daemon.api.browser_guard import BrowserGuard, OriginPolicy
 from aacmm_daemon.api.context import AppContext
 from aacmm_daemon.api.metrics import StatsSource, build_registry
-from aacmm_daemon.api.models.points import STREAM_MESSAGES
+from aacmm_daemon.api.models.points import WEBSOCKET_MESSAGES
 from aacmm_daemon.api.models.sessions import ARTEFACT_SCHEMAS
 from aacmm_daemon.api.read_limits import ReadBudget, ReadLimiter
 from aacmm_daemon.api.request_bodies import WRITE_METHODS, RequestBodies
@@ -122,7 +122,7 @@ def _openapi(app: FastAPI, token_required: bool) -> dict[str, Any]:
             title=app.title, version=app.version, description=app.description, routes=app.routes
         )
         components = schema.setdefault("components", {}).setdefault("schemas", {})
-        for model in (*STREAM_MESSAGES, *ARTEFACT_SCHEMAS):
+        for model in (*WEBSOCKET_MESSAGES, *ARTEFACT_SCHEMAS):
             components[model.__name__] = model.model_json_schema(
                 ref_template="#/components/schemas/{model}"
             )

@@ -5,6 +5,12 @@ oldest live points (counted) and never holds up the reader thread or another cli
 decimated per client to the rate it asked for, on the device clock; probe triggers and button
 changes always go through, at once. The reader thread only sets a flag and wakes the loop, and
 only when the client has something to send: a point due at its rate, or an event.
+
+When several points are due at once (a full-rate client, or one catching up on a backlog), a
+WebSocket client gets them in one "points" message: one send and one frame for a whole read
+instead of one per point, which is most of the cost of a 1 kHz stream. A single due point keeps
+its own "point" message, so a client at the default rate sees what it always saw. Events are
+never batched and keep their place between the points.
 """
 
 from __future__ import annotations
@@ -28,6 +34,8 @@ log = logging.getLogger(__name__)
 DEFAULT_RATE_HZ = 30.0
 MAX_RATE_HZ = 10_000.0
 CLIENT_MAX_POINTS = 4096
+MAX_BATCH_POINTS = 256
+"""Points in one "points" message at most, so a backlog goes out as frames of bounded size."""
 
 
 @dataclass(frozen=True)
@@ -125,8 +133,11 @@ class ClientStream:
         self._subscription.close()
         self._hub._unregister(self)
 
-    async def messages(self, keepalive_s: float | None = None) -> AsyncIterator[Message | None]:
-        """Messages in arrival order; None after `keepalive_s` of silence."""
+    async def messages(
+        self, keepalive_s: float | None = None, batch: bool = False
+    ) -> AsyncIterator[Message | None]:
+        """Messages in arrival order; None after `keepalive_s` of silence. With `batch`,
+        consecutive due points go out as one "points" message (see the module's docstring)."""
         while not self._closed:
             if keepalive_s is None:
                 await self._event.wait()
@@ -138,24 +149,36 @@ class ClientStream:
                     continue
             self._event.clear()
             self._woken = False
-            for item in self._subscription.drain():
-                for message in self._format(item):
-                    yield message
+            for message in self._format(self._subscription.drain(), batch):
+                yield message
 
-    def _format(self, item: PointBatch | TriggerEvent | ButtonChange) -> list[Message]:
-        if isinstance(item, PointBatch):
-            return self._points(item)
-        if isinstance(item, TriggerEvent):
-            return self._message("trigger", self._hub.trigger_payload(item))
-        return self._message("button", {"type": "button", **item.to_dict()})
+    def _format(
+        self, items: list[PointBatch | TriggerEvent | ButtonChange], batch: bool
+    ) -> list[Message]:
+        """The drained items as messages: runs of points joined when `batch`, events alone."""
+        out: list[Message] = []
+        run: list[str] = []
+        for item in items:
+            if isinstance(item, PointBatch):
+                run.extend(self._points(item))
+                continue
+            out.extend(_point_messages(run, batch))
+            run = []
+            if isinstance(item, TriggerEvent):
+                out.extend(self._message("trigger", self._hub.trigger_payload(item)))
+            else:
+                out.extend(self._message("button", {"type": "button", **item.to_dict()}))
+        out.extend(_point_messages(run, batch))
+        return out
 
-    def _points(self, batch: PointBatch) -> list[Message]:
+    def _points(self, batch: PointBatch) -> list[str]:
+        """The batch's due points, each encoded as a "point" message."""
         if not self._decimator.period_us:
             rows = batch.to_dicts()
         else:
             keep = self._decimator.select(batch.device_time_us.tolist())
             rows = [batch.point(i).to_dict() for i in keep]
-        return [m for row in rows for m in self._message("point", {"type": "point", **row})]
+        return [m.text for row in rows for m in self._message("point", {"type": "point", **row})]
 
     def _message(self, kind: str, payload: dict[str, Any]) -> list[Message]:
         """The message, or none when it holds a non-finite number (a parameter set that
@@ -165,6 +188,21 @@ class ClientStream:
         except ValueError:
             self._hub.count_unencodable(kind, payload)
             return []
+
+
+def _point_messages(texts: list[str], batch: bool) -> list[Message]:
+    """Encoded point messages as sent: one each, or joined into "points" messages of at most
+    MAX_BATCH_POINTS (a lone point stays a "point" message)."""
+    if not batch:
+        return [Message("point", text) for text in texts]
+    out: list[Message] = []
+    for start in range(0, len(texts), MAX_BATCH_POINTS):
+        chunk = texts[start : start + MAX_BATCH_POINTS]
+        if len(chunk) == 1:
+            out.append(Message("point", chunk[0]))
+        else:
+            out.append(Message("points", '{"type":"points","points":[' + ",".join(chunk) + "]}"))
+    return out
 
 
 class StreamHub:

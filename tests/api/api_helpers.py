@@ -158,3 +158,9 @@ def wait_until(condition: Callable[[], bool], timeout_s: float = 5.0) -> None:
         if time.monotonic() > deadline:
             raise AssertionError("condition not met in time")
         time.sleep(0.01)
+
+
+def stream_items(message: dict[str, Any]) -> list[dict[str, Any]]:
+    """A WebSocket stream message as the point, trigger and button messages it carries: a
+    "points" message is several point messages sent in one."""
+    return list(message["points"]) if message["type"] == "points" else [message]

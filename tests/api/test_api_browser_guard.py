@@ -84,7 +84,7 @@ async def _handshake(url: str, **kwargs: Any) -> tuple[int, dict[str, Any] | Non
     try:
         async with websockets.connect(url, open_timeout=20, **kwargs) as ws:
             message = json.loads(await asyncio.wait_for(ws.recv(), 20))
-            assert message["type"] in ("point", "trigger", "button")
+            assert message["type"] in ("point", "points", "trigger", "button")
             return 101, None
     except websockets.InvalidStatus as refused:
         return refused.response.status_code, json.loads(refused.response.body)

@@ -11,7 +11,7 @@ from typing import Any
 import httpx
 import pytest
 import websockets
-from api_helpers import RunningDaemon, error_fields, move_to, problem, wait_until
+from api_helpers import RunningDaemon, error_fields, move_to, problem, stream_items, wait_until
 
 from aacmm_daemon.kinematics import ParameterSet
 
@@ -195,9 +195,9 @@ def test_points_that_overflow_are_a_503_and_the_stream_lives_on(
                 model.set(active_id, active)
                 restored = time.time()
             while True:
-                message = json.loads(await asyncio.wait_for(ws.recv(), 5))
-                if message["type"] == "point" and message["host_time"] > restored:
-                    return message
+                for message in stream_items(json.loads(await asyncio.wait_for(ws.recv(), 5))):
+                    if message["type"] == "point" and message["host_time"] > restored:
+                        return message
 
     assert asyncio.run(point_after_the_overflow())["parameter_set_id"] == active_id
     wait_until(lambda: emulated.context.streams.stats()["unencodable_messages"] > 0)

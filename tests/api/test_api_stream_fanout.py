@@ -5,10 +5,11 @@ from __future__ import annotations
 import asyncio
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from aacmm_daemon.api.streaming import Decimator, StreamHub
+from aacmm_daemon.api.streaming import MAX_BATCH_POINTS, Decimator, StreamHub
 from aacmm_daemon.driver import PointBatch, PointPipeline, TriggerEvent
 from aacmm_daemon.services import CaptureService
 from aacmm_daemon.store import Store
@@ -109,3 +110,65 @@ def test_a_point_json_cannot_carry_is_counted_and_the_stream_goes_on(tmp_path: P
 
         assert asyncio.run(scenario()) == [0, 2000, 3000, 4000]
         assert hub.stats()["unencodable_messages"] == 1
+
+
+def test_points_due_at_once_go_in_one_message_and_events_keep_their_place(
+    tmp_path: Path,
+) -> None:
+    """A full-rate WebSocket client gets each run of due points as one "points" message, a
+    lone point as a "point" message, and triggers alone, between the runs they came between."""
+    with Store(tmp_path / "store.sqlite3") as store:
+        pipeline = PointPipeline(trigger_sink=CaptureService(store).record_trigger)
+        hub = StreamHub(pipeline)
+        long_run = MAX_BATCH_POINTS + 1
+
+        async def scenario() -> list[dict[str, Any]]:
+            async with hub.client(0.0) as client:
+                pipeline.publish_points(batch(0, 3))
+                pipeline.publish_points(batch(3000, 2))
+                pipeline.publish_trigger(TriggerEvent(7, 42, batch(4000, 1).point(0), False))
+                pipeline.publish_points(batch(5000, 1))
+                pipeline.publish_trigger(TriggerEvent(8, 42, batch(5000, 1).point(0), False))
+                pipeline.publish_points(batch(6000, long_run))
+                received = []
+                async for message in client.messages(keepalive_s=0.05, batch=True):
+                    if message is None:  # nothing more queued
+                        break
+                    received.append(json.loads(message.text))
+                    assert received[-1]["type"] == message.type
+                return received
+
+        received = asyncio.run(scenario())
+        assert [m["type"] for m in received] == [
+            "points", "trigger", "point", "trigger", "points", "point"
+        ]  # fmt: skip
+        first, _, lone, _, full, rest = received
+        assert [p["device_time_us"] for p in first["points"]] == [0, 1000, 2000, 3000, 4000]
+        assert all(p["type"] == "point" for p in first["points"] + full["points"])
+        assert set(first["points"][0]) == set(lone)  # each element is a point message
+        assert [received[1]["event_id"], received[3]["event_id"]] == [7, 8]
+        assert lone["device_time_us"] == 5000
+        times = [p["device_time_us"] for p in full["points"]] + [rest["device_time_us"]]
+        assert times == list(range(6000, 6000 + long_run * 1000, 1000))
+
+
+def test_a_decimated_client_gets_single_points_and_sse_never_batches(tmp_path: Path) -> None:
+    """One point due per drain stays a "point" message; without `batch` (Server-Sent Events)
+    a backlog goes out point by point."""
+    with Store(tmp_path / "store.sqlite3") as store:
+        pipeline = PointPipeline(trigger_sink=CaptureService(store).record_trigger)
+        hub = StreamHub(pipeline)
+
+        async def scenario() -> tuple[list[str], list[str]]:
+            async with hub.client(10.0) as slow, hub.client(0.0) as unbatched:
+                pipeline.publish_points(batch(0, 50))  # 50 ms at 1 kHz: one point due at 10 Hz
+                types: tuple[list[str], list[str]] = ([], [])
+                for client, batched, seen in ((slow, True, types[0]), (unbatched, False, types[1])):
+                    async for message in client.messages(keepalive_s=0.05, batch=batched):
+                        if message is None:
+                            break
+                        seen.append(json.loads(message.text)["type"])
+                return types
+
+        slow, unbatched = asyncio.run(scenario())
+        assert slow == ["point"] and unbatched == ["point"] * 50

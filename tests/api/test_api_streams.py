@@ -15,7 +15,9 @@ from typing import Any
 
 import httpx
 import websockets
-from api_helpers import RunningDaemon, move_to
+from api_helpers import RunningDaemon, move_to, stream_items
+
+from aacmm_daemon.api.streaming import MAX_BATCH_POINTS
 
 TRIGGERS = 5
 TIMEOUT_S = 30.0
@@ -25,11 +27,12 @@ TIMEOUT_S = 30.0
 async def receive_until(
     ws: Any, done: Callable[[list[dict[str, Any]]], bool], timeout_s: float = TIMEOUT_S
 ) -> list[dict[str, Any]]:
-    """Messages until ``done(messages so far)``; fails after ``timeout_s``."""
+    """Messages until ``done(messages so far)``, a "points" message counting as its points;
+    fails after ``timeout_s``."""
     messages: list[dict[str, Any]] = []
     async with asyncio.timeout(timeout_s):
         while not done(messages):
-            messages.append(json.loads(await ws.recv()))
+            messages.extend(stream_items(json.loads(await ws.recv())))
     return messages
 
 
@@ -156,6 +159,39 @@ def test_a_client_that_does_not_read_holds_up_nobody(
     points = of_type(messages, "point")
     times = [p["device_time_us"] for p in points]
     assert times == sorted(times) and len(points) >= READER_POINTS
+
+
+def test_a_full_rate_client_gets_every_point_in_order_batched_or_not(
+    emulated: RunningDaemon,
+) -> None:
+    """Over the real WebSocket a full-rate client's "points" messages hold point messages of
+    the same fields as a lone "point", in device-clock order, and the trigger comes alone."""
+
+    async def scenario() -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+        base = f"{emulated.ws_url}/v1/points/stream"
+        async with (
+            websockets.connect(f"{base}?rate_hz=0") as full,
+            websockets.connect(base) as slow,
+        ):
+            single = await receive_until(slow, lambda ms: bool(of_type(ms, "point")))
+            raw: list[dict[str, Any]] = [json.loads(await full.recv())]
+            async with httpx.AsyncClient(base_url=emulated.base_url) as client:
+                assert (await client.post("/v1/emulator/trigger")).status_code == 200
+            async with asyncio.timeout(TIMEOUT_S):
+                while not any(m["type"] == "trigger" for m in raw) or len(raw) < 50:
+                    raw.append(json.loads(await full.recv()))
+        return raw, single
+
+    raw, single = asyncio.run(scenario())
+    assert {m["type"] for m in raw} <= {"point", "points", "trigger"}
+    fields = set(of_type(single, "point")[0])
+    for message in of_type(raw, "points"):
+        assert 2 <= len(message["points"]) <= MAX_BATCH_POINTS
+        assert all(p["type"] == "point" and set(p) == fields for p in message["points"])
+    items = [item for m in raw for item in stream_items(m)]
+    times = [p["device_time_us"] for p in of_type(items, "point")]
+    assert times == sorted(times) and len(set(times)) == len(times)
+    assert len(of_type(items, "trigger")) == 1
 
 
 def test_stream_rate_is_validated(emulated: RunningDaemon) -> None:

@@ -125,6 +125,14 @@ class PointMessage(PointFields):
     type: Literal["point"] = "point"
 
 
+class PointsMessage(Response):
+    """WebSocket message for several points due at once (a full-rate client, or a backlog);
+    a single due point comes as a PointMessage. Server-Sent Events send each point alone."""
+
+    type: Literal["points"] = "points"
+    points: list[PointMessage] = Field(description="the points in device-clock order")
+
+
 class ButtonMessage(Response):
     type: Literal["button"] = "button"
     device_time_us: int = Field(description="device clock at the change, in microseconds")
@@ -134,7 +142,10 @@ class ButtonMessage(Response):
 
 
 STREAM_MESSAGES = (PointMessage, TriggerMessage, ButtonMessage)
-"""What WS /v1/points/stream and GET /v1/points/events send, told apart by `type`."""
+"""What GET /v1/points/events sends, told apart by `type`."""
+
+WEBSOCKET_MESSAGES = (*STREAM_MESSAGES, PointsMessage)
+"""What WS /v1/points/stream sends: the same, and runs of points batched."""
 
 
 class DeviceStatus(Response):

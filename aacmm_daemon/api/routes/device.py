@@ -85,8 +85,9 @@ async def latest(context: Context) -> object:
 @router.websocket("/points/stream")
 async def stream(websocket: WebSocket, context: Context, rate_hz: RateHz = DEFAULT_RATE_HZ) -> None:
     """Live points and probe-trigger events as JSON text messages with a "type" field:
-    "point" (decimated to `rate_hz`), "trigger" (every probe trigger, with the session and
-    point it was stored as) and "button"; schemas PointMessage, TriggerMessage and
+    "point" (decimated to `rate_hz`), "points" (several points due at once, in order, each
+    as a "point" message), "trigger" (every probe trigger, with the session and point it was
+    stored as) and "button"; schemas PointMessage, PointsMessage, TriggerMessage and
     ButtonMessage in the OpenAPI components."""
     await websocket.accept()
     async with context.streams.client(rate_hz) as client, anyio.create_task_group() as tasks:
@@ -97,7 +98,7 @@ async def stream(websocket: WebSocket, context: Context, rate_hz: RateHz = DEFAU
 
 async def _forward(websocket: WebSocket, client: ClientStream, scope: anyio.CancelScope) -> None:
     try:
-        async for message in client.messages():
+        async for message in client.messages(batch=True):
             if message is not None:
                 await websocket.send_text(message.text)
         await websocket.close(code=1001)
