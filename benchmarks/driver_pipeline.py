@@ -85,6 +85,7 @@ def new_protocol() -> HostProtocol:
     protocol.identity = IDENTITY
     protocol.adopt()
     protocol.measurement.clock_sync.add(0.0, 50e-6, 0)
+    protocol.stream.device_streaming = True  # reads are paced (LinkTiming.pace_s)
     return protocol
 
 
@@ -95,9 +96,12 @@ def batched_rate(stream: list[bytes], frames: int) -> tuple[float, float]:
     sub = pipeline.subscribe(max_points=1 << 20)
     protocol = new_protocol()
     received = 0
+    # The last reads are held until the pace interval has passed: the timer decodes them.
+    calls = [lambda chunk=chunk: protocol.data_received(chunk, 1.0) for chunk in stream]
+    calls.append(lambda: protocol.timer(1.0 + protocol.timing.pace_s))
     t0, c0 = time.perf_counter(), time.thread_time()
-    for chunk in stream:
-        for effect in protocol.data_received(chunk, 1.0):
+    for call in calls:
+        for effect in call():
             if type(effect) is PointsReady:
                 pipeline.publish_points(effect.batch)
         for item in sub.drain():

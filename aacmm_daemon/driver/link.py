@@ -313,19 +313,22 @@ class ArmLink:
         self._apply(protocol.start(time.monotonic(), stop_first=not self._incompatible))
         interval, next_read = self.read_interval_s, 0.0
         while not self._stop.is_set():
-            if interval and not protocol.commands.outstanding:
+            holding = protocol.stream.holding
+            if (interval or holding) and not protocol.commands.outstanding:
                 # Pacing reads halves the per-read cost at 1 kHz for at most this much latency;
                 # not while a command (a clock query) is out, so its answer is timed at once.
                 pause = next_read - time.monotonic()
                 if pause > 0:
                     time.sleep(pause)
-            data = self.transport.read()
+            data = self.transport.read(wait=not holding)  # held reads are due at a deadline
             now = time.monotonic()
             if data:
                 next_read = now + interval
                 self._apply(protocol.data_received(data, now, time.time() - now))
             else:
                 self._apply(protocol.timer(now))
+                if protocol.stream.holding:
+                    next_read = protocol.deadline
             self.pipeline.service()
             if self._meter.due(now):
                 self._meter.update(now, self._counters.samples_received)

@@ -1,9 +1,9 @@
 """The receiving half of the host protocol core: bytes to frames, SAMPLEs to points, and the
 state of the arm's stream from its STATUS frames.
 
-`StreamKeeper.feed` is the hot path of the reader thread: bulk decode, vectorised
-compensation (a scalar path for tiny batches), one `PointsReady` per read. Frames other than
-SAMPLE go back to the protocol's dispatcher.
+`StreamKeeper.feed` is the hot path of the reader thread: reads paced into batches
+(`LinkTiming.pace_s`), bulk decode, vectorised compensation (a scalar path for tiny batches),
+one `PointsReady` per batch. Frames other than SAMPLE go back to the protocol's dispatcher.
 """
 
 from __future__ import annotations
@@ -39,6 +39,10 @@ _NO_SAMPLES = np.empty(0, dtype=SAMPLE_RECORD)
 SMALL_READ_BYTES = 288
 """Reads up to this size (eight SAMPLE frames) take the byte-wise decoder."""
 
+PACE_BYTES = 65536
+"""Held reads are decoded once they add up to this much (the bulk path's cost per frame is
+flat from here on)."""
+
 RESTART_RETRY_S = 1.0
 """While a fault keeps the arm from streaming, START_STREAM is tried again this often, in
 case the STATUS that reports the fault cleared was lost on the line."""
@@ -58,11 +62,41 @@ class StreamKeeper:
         self.restart_at = math.inf
         self._joint_errors = 0
         self._last_data_at = 0.0
+        self._held: list[bytes] = []
+        self._held_bytes = 0
+        self.flush_at = math.inf
+        """When the held reads are due to be decoded (inf: nothing held)."""
 
     # -- bytes in ----------------------------------------------------------------------------
     def feed(self, data: bytes, received_at: float) -> None:
-        """Bytes from the port, read at host monotonic ``received_at``."""
+        """Bytes from the port, read at host monotonic ``received_at``. While the arm streams
+        and no command is out they may be held (pacing); an answer is never held, so a CLOCK
+        reply is timed by the read that brought it."""
         self._last_data_at = received_at
+        if not self._held:
+            self.flush_at = received_at + self.protocol.timing.pace_s
+        self._held.append(data)
+        self._held_bytes += len(data)
+        if (
+            self._held_bytes < PACE_BYTES
+            and received_at < self.flush_at
+            and self.device_streaming
+            and not self.protocol.commands.outstanding
+        ):
+            return
+        self._decode(received_at)
+
+    @property
+    def holding(self) -> bool:
+        """Whether read bytes wait for `flush_at` to be decoded."""
+        return bool(self._held)
+
+    def _decode(self, received_at: float) -> None:
+        """The held reads as one, dated by the last read (as one read is dated by its end):
+        its 32-bit times are widened near it and its frames count as received then."""
+        held = self._held
+        data = held[0] if len(held) == 1 else b"".join(held)
+        self._held, self._held_bytes, self.flush_at = [], 0, math.inf
         self.protocol.note_read()
         if len(data) > SMALL_READ_BYTES:
             self._dispatch(self.decoder.feed_batch(data), received_at)
@@ -78,13 +112,15 @@ class StreamKeeper:
         self._dispatch(Batch(records, others), received_at)
 
     def expiry(self) -> float:
-        """When a held partial frame turns to garbage (the idle rule, SPEC section 6)."""
+        """When held reads are due, or a partial frame turns to garbage (SPEC section 6)."""
         if not self.decoder.pending:
-            return math.inf
-        return self._last_data_at + self.protocol.timing.idle_s
+            return self.flush_at
+        return min(self.flush_at, self._last_data_at + self.protocol.timing.idle_s)
 
     def expire(self, now: float) -> None:
-        if now >= self.expiry():
+        if now >= self.expiry() and self._held:
+            self._decode(self._last_data_at)  # what is held may complete the partial frame
+        if self.decoder.pending and now >= self._last_data_at + self.protocol.timing.idle_s:
             self._dispatch(self.decoder.expire_batch(), now)
 
     def _dispatch(self, batch: Batch, received_at: float) -> None:

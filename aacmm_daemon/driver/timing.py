@@ -48,3 +48,7 @@ class LinkTiming:
     """A partial frame with no byte for this long is garbage (the host's T_idle)."""
     upstream_s: float = 0.0
     """How long a CLOCK frame takes to reach the host (its bytes at the line rate)."""
+    pace_s: float = 0.004
+    """While the arm streams and no command is out, reads are held this long (or until
+    `PACE_BYTES`) and decoded as one batch: a batch's fixed numpy cost, paid less often.
+    0 decodes every read at once. Keep it well under ``idle_s``."""

@@ -126,11 +126,14 @@ class Transport:
             raise TransportError(f"{self.name} is not open")
         return self._port
 
-    def read(self) -> bytes:
-        """Everything available, waiting up to the read timeout for the first byte."""
+    def read(self, wait: bool = True) -> bytes:
+        """Everything available, waiting up to the read timeout for the first byte (not at
+        all unless ``wait``: the caller has work due sooner)."""
         port = self._require()
         try:
             waiting = port.in_waiting
+            if not waiting and not wait:
+                return b""
             data = port.read(max(1, waiting))
             if data and not waiting:
                 more = port.in_waiting

@@ -108,6 +108,7 @@ class Host:
     """A protocol object wired to a scripted arm; ``now`` is the test's clock."""
 
     def __init__(self, arm: ScriptedArm, ledger: EventLedger | None = None, **timing: object):
+        timing.setdefault("pace_s", 0.0)  # every read decoded at once, unless a test paces
         self.arm = arm
         self.now = 0.0
         self.ledger = EventLedger() if ledger is None else ledger
@@ -270,3 +271,27 @@ def test_a_slow_stream_is_dated_in_the_right_wrap_at_any_clock_rate(clock_hz: in
     assert len(ticks) >= 9
     expected = [round(arm.ticks(k) * 1e6 / clock_hz) for k in range(len(ticks))]
     assert ticks.tolist() == expected
+
+
+def test_paced_reads_are_decoded_together_and_none_is_lost() -> None:
+    host = streaming(pace_s=0.002)
+    host.advance(0.1, sample_hz=1000)
+    host.advance(0.01)  # no read: the timer decodes what is held, on time
+    batches = [e.batch for e in host.of(PointsReady)]
+    times = np.concatenate([b.device_time_us for b in batches])
+    assert set(np.diff(times)) == {1000} and len(times) >= 95
+    assert len(batches) <= len(times) // 2  # about one batch per pace interval, not per read
+    assert not host.protocol.stream.holding
+    np.testing.assert_allclose(
+        np.concatenate([b.host_time for b in batches]),
+        (times - host.arm.ticks_at_zero) / 1e6,
+        atol=1e-6,
+    )
+
+
+def test_pacing_never_holds_the_answer_to_a_command() -> None:
+    host = streaming(pace_s=0.002)
+    host.advance(1.0, sample_hz=1000)  # clock queries every 50 ms meanwhile
+    pairs = host.protocol.measurement.clock_sync._pairs
+    assert len(pairs) > 8 + 10
+    assert {rtt for _, _, rtt in pairs} == {0.0}  # each reply timed by the read that brought it
