@@ -85,6 +85,8 @@ def test_a_trigger_uses_the_latched_counts_not_the_next_sample(rig) -> None:
         instant = arm.now()
         fired.append((arm.trigger(at=instant), instant))
     wait_for(lambda: len(r.stored) == 6, 5.0, "six triggers stored")
+    # Stored first, then announced: the collector thread drains the subscription after.
+    wait_for(lambda: len(r.triggers()) == 6, 5.0, "six triggers announced")
     assert [e.event_id for e in r.stored] == [eid for eid, _ in fired]
     assert [e.event_id for e in r.triggers()] == [eid for eid, _ in fired]
     live_t, live_counts = r.columns("device_time_us", "counts")
