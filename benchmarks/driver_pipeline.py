@@ -4,7 +4,8 @@ Run: ``python benchmarks/driver_pipeline.py`` (about a minute; ``--quick`` for a
 Every figure is printed next to a baseline measured in the same process:
 - throughput of the batched path (HostProtocol.data_received, what the reader thread runs) against
   the per-frame incremental path (decode frame by frame, one Point per frame);
-- reader-thread CPU at a 1 kHz emulator stream with read pacing on, against pacing off;
+- reader-thread CPU at a 1 kHz emulator stream against a bare pty read loop, and with reads
+  not spaced (batches are paced by LinkTiming.pace_s in both);
 - trigger -> subscriber latency with an in-memory sink and with a SQLite sink;
 - clock-sync error of the round-trip bound fit against the naive last-midpoint estimate,
   and, replayed on the same round trips, against a Klipper-style decayed regression (the
@@ -34,6 +35,7 @@ from aacmm_daemon.driver import (
     Compensator,
     EventLedger,
     HostProtocol,
+    LinkTiming,
     PointPipeline,
     TriggerEvent,
 )
@@ -226,10 +228,11 @@ def cpu_at_1khz(seconds: float) -> None:
     unpaced, _ = run_link(seconds / 2, 0.0)
     print(f"bare pty read loop (floor):  {bare:.2f} % of one core")
     print(
-        f"read pacing 2 ms (default): {paced:.2f} % of one core at {rate} points/s "
+        f"reads 2 ms apart, batches paced {LinkTiming().pace_s * 1e3:.0f} ms (defaults): "
+        f"{paced:.2f} % of one core at {rate} points/s "
         f"(x{paced / bare:.2f} the bare loop)"
     )
-    print(f"no pacing:                  {unpaced:.2f} % of one core  (x{unpaced / bare:.2f})")
+    print(f"reads not spaced:           {unpaced:.2f} % of one core  (x{unpaced / bare:.2f})")
 
 
 def sqlite_sink(path: Path):
