@@ -323,8 +323,8 @@ class ArmLink:
             data = self.transport.read(wait=not holding)  # held reads are due at a deadline
             now = time.monotonic()
             if data:
-                next_read = now + interval
                 self._apply(protocol.data_received(data, now, time.time() - now))
+                next_read = protocol.deadline if protocol.stream.holding else now + interval
             else:
                 self._apply(protocol.timer(now))
                 if protocol.stream.holding:
