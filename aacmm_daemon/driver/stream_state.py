@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -18,7 +19,9 @@ from aacmm_daemon.driver.commands import PendingCommand
 from aacmm_daemon.driver.effects import PointsReady
 from aacmm_daemon.driver.statistics import Counters
 from firmware_protocol import (
+    PAYLOAD_LENGTH,
     SAMPLE_RECORD,
+    SYNC,
     Batch,
     Frame,
     NakError,
@@ -28,6 +31,7 @@ from firmware_protocol import (
     StreamState,
 )
 from firmware_protocol.bulk import records_from_frames
+from firmware_protocol.messages import MessageType
 
 if TYPE_CHECKING:
     from aacmm_daemon.driver.protocol import HostProtocol
@@ -38,6 +42,16 @@ _NO_SAMPLES = np.empty(0, dtype=SAMPLE_RECORD)
 
 SMALL_READ_BYTES = 288
 """Reads up to this size (eight SAMPLE frames) take the byte-wise decoder."""
+
+_EVENT_HEADER = re.compile(
+    b"|".join(
+        re.escape(bytes((SYNC, PAYLOAD_LENGTH[t]))) + b"." + re.escape(bytes((t,)))
+        for t in (MessageType.PROBE_EVENT, MessageType.BUTTON_EVENT)
+    ),
+    re.DOTALL,
+)
+"""SYNC, LEN, any SEQ, TYPE of a probe or button event: a read that holds one is decoded at
+once, so pacing never delays a trigger (a false match only decodes a little early)."""
 
 PACE_BYTES = 65536
 """Held reads are decoded once they add up to this much (the bulk path's cost per frame is
@@ -82,6 +96,7 @@ class StreamKeeper:
             and received_at < self.flush_at
             and self.device_streaming
             and not self.protocol.commands.outstanding
+            and _EVENT_HEADER.search(data) is None
         ):
             return
         self._decode(received_at)

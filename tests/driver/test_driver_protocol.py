@@ -295,3 +295,13 @@ def test_pacing_never_holds_the_answer_to_a_command() -> None:
     pairs = host.protocol.measurement.clock_sync._pairs
     assert len(pairs) > 8 + 10
     assert {rtt for _, _, rtt in pairs} == {0.0}  # each reply timed by the read that brought it
+
+
+def test_pacing_never_holds_a_probe_trigger() -> None:
+    host = streaming(pace_s=0.002)
+    host.advance(0.05, sample_hz=1000)
+    arm = host.arm
+    before = len(host.of(TriggerReady))
+    latched = arm.ticks(host.now) & 0xFFFFFFFF
+    host.feed(arm.sample(host.now) + arm.frame(ProbeEvent(1, latched, COUNTS, Flag.PROBE_CONTACT)))
+    assert len(host.of(TriggerReady)) == before + 1  # announced by the read that brought it
