@@ -20,6 +20,7 @@ from typing import Any
 import httpx
 import numpy as np
 import pytest
+from waiting import wait_for as poll
 
 from aacmm_daemon.cli import build_parser
 from aacmm_daemon.cli.serve import build_daemon
@@ -153,11 +154,7 @@ def distance(a: Sequence[float], b: Sequence[float]) -> float:
 
 
 def wait_until(condition: Callable[[], bool], timeout_s: float = 5.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError("condition not met in time")
-        time.sleep(0.01)
+    poll(condition, timeout_s)
 
 
 def stream_items(message: dict[str, Any]) -> list[dict[str, Any]]:

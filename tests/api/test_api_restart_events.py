@@ -15,12 +15,12 @@ import sqlite3
 import subprocess
 import sys
 import threading
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import httpx
 import pytest
+from waiting import wait_for as poll
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 LISTENING = re.compile(r"API listening on http://127\.0\.0\.1:(\d+)/")
@@ -41,11 +41,7 @@ def _environment() -> dict[str, str]:
 
 
 def _until(condition: Callable[[], bool], timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.02)
+    poll(condition, timeout, what)
 
 
 class Emulator:

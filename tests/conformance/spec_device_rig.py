@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 import serial
+from waiting import wait_for as poll
 
 from aacmm_daemon.driver import ArmLink, PointBatch, PointPipeline, TriggerEvent
 from firmware_protocol import Ack, Frame, HostMessage, Nak, StreamDecoder, encode
@@ -272,10 +273,7 @@ class Collector:
 
 
 def wait_for(condition: Callable[[], bool], timeout_s: float, what: str) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.01)
+    poll(condition, timeout_s, what)
 
 
 def start_link(device: SpecDevice, collector: Collector, rate_hz: int, **options: Any) -> ArmLink:

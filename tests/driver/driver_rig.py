@@ -6,12 +6,12 @@ import contextlib
 import select
 import socket
 import threading
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from waiting import wait_for as poll
 
 from aacmm_daemon.driver import (
     ArmLink,
@@ -31,12 +31,7 @@ MIN_WAIT_S = 30.0
 
 def wait_for(condition: Callable[[], bool], timeout: float, what: str) -> None:
     """Poll ``condition`` until it holds; ``timeout`` (at least `MIN_WAIT_S`) is a failure."""
-    timeout = max(timeout, MIN_WAIT_S)
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.01)
+    poll(condition, max(timeout, MIN_WAIT_S), what)
 
 
 class Rig:

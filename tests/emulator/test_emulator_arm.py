@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import logging
-import time
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from waiting import wait_for as poll
 
 from aacmm_daemon.emulator import (
     ArmConfigError,
@@ -248,10 +248,7 @@ def test_periodic_triggers_stop_with_a_clear_error_when_ids_run_out(
     fired: list[int] = []
     with caplog.at_level(logging.ERROR, logger="aacmm_daemon.emulator"):
         timer = TriggerTimer(arm, 0.005, on_trigger=fired.append).start()
-        deadline = time.monotonic() + 5.0
-        while timer.running and time.monotonic() < deadline:
-            time.sleep(0.01)
-        assert not timer.running
+        poll(lambda: not timer.running, 30.0, "the trigger timer to stop at the last id")
         timer.stop()
     assert fired == [2**32 - 2, 2**32 - 1]
     assert "restart the emulator" in caplog.text

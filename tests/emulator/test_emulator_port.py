@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 import serial
+from waiting import wait_for as poll
 
 from aacmm_daemon.emulator import EmulatedArm, EventIdsExhaustedError, Faults
 from aacmm_daemon.emulator.device import NON_SAMPLE_ROOM
@@ -62,11 +63,7 @@ def serve(arm: EmulatedArm) -> Iterator[Callable[..., PtyEmulator]]:
 
 
 def _wait_for(condition: Callable[[], bool], timeout: float = 5.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError("condition not reached in time")
-        time.sleep(0.01)
+    poll(condition, timeout)
 
 
 def test_streams_1khz_through_pyserial_with_nothing_lost(

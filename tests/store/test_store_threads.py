@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import sqlite3
 import threading
-import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
+from waiting import wait_for as poll
 
 from aacmm_daemon.store import PointRecord, Store, StoreClosedError, StoreError
 from aacmm_daemon.store.database import Database
@@ -38,10 +38,7 @@ def _values(conn: sqlite3.Connection) -> list[int]:
 
 
 def _wait_for(condition: Callable[[], bool]) -> None:
-    deadline = time.monotonic() + 10.0
-    while not condition():
-        assert time.monotonic() < deadline, "timed out waiting for the queue"
-        time.sleep(0.001)
+    poll(condition, 10.0, "the queue")
 
 
 def test_threads_adding_points_at_once_all_land(store: Store, make_record: MakeRecord) -> None:
