@@ -34,7 +34,7 @@ from scipy.optimize import least_squares
 
 from aacmm_daemon.api.models.calibrations import CalibrationReport, report_payload
 from aacmm_daemon.api.routes.calibrations import report_response
-from aacmm_daemon.driver import PointPipeline
+from aacmm_daemon.driver import CompensationModel
 from aacmm_daemon.kinematics import (
     PAPER_PARAMETERS,
     ForwardModel,
@@ -101,7 +101,7 @@ def service_run(nominal: ParameterSet, q_deg: np.ndarray, reference: np.ndarray)
     """A calibration as the POST runs it, on a real store holding the points."""
     folder = Path(tempfile.mkdtemp(prefix="aacmm-bench-"))
     store = Store(folder / "bench.sqlite3")
-    parameters = ParameterService(store, PointPipeline(parameters=nominal))
+    parameters = ParameterService(store, CompensationModel(parameters=nominal))
     parameters.ensure_active(nominal)
     session = store.create_session("bench", kind="reference")
     records = [
