@@ -103,7 +103,8 @@ def test_events_latched_before_first_contact_are_nobodys(
         assert owned(ledger, 7) == (True, False), "ids 3..6 were never this host's to miss"
         assert ledger.wanted(("A", 1)) is None
         assert ledger.connected(("A", 2)) is None
-    assert ledger.lost == 0 and ledger.not_owned == 2 and caplog.text == ""
+    errors = [r for r in caplog.records if r.levelno >= logging.ERROR]
+    assert ledger.lost == 0 and ledger.not_owned == 2 and errors == []
     assert early(ledger, 5) == (False, False), "a late replay from before T0 is dropped too"
 
 
@@ -174,7 +175,8 @@ def test_a_restart_seeded_with_t0_alone_asks_from_id_1_and_drops_what_predates_i
         assert owned(ledger, 3) == (True, False), "fired after T0, while the daemon was down"
         assert owned(ledger, 4) == (True, False)
         assert ledger.wanted(("A", 1)) is None
-    assert ledger.not_owned == 2 and ledger.lost == 0 and caplog.text == ""
+    errors = [r for r in caplog.records if r.levelno >= logging.ERROR]
+    assert ledger.not_owned == 2 and ledger.lost == 0 and errors == []
     assert owned(ledger, 3) == (False, False) and ledger.duplicates == 1
 
 

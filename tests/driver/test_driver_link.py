@@ -325,7 +325,8 @@ def test_a_restarted_host_owns_what_fired_after_first_contact_and_nothing_before
     r.link = ArmLink(r.port.path, r.pipeline, delivered_events={(arm.serial, boot_id): (t0, None)})
     r.link.start()
     wait_for(lambda: len(r.stored) == 3, 5.0, "the triggers fired while the host was down")
-    assert [e.event_id for e in r.stored] == [3, 4, 5]
+    # A frame lost at the reconnection is re-requested and delivered after the later ids.
+    assert sorted(e.event_id for e in r.stored) == [3, 4, 5]
     assert len(contacts) == 1, "the second host met no new boot"
     stats = r.link.stats()
     assert (stats.triggers_lost, stats.triggers_delivered) == (0, 3)
