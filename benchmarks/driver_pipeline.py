@@ -4,8 +4,8 @@ Run: ``python benchmarks/driver_pipeline.py`` (about a minute; ``--quick`` for a
 Every figure is printed next to a baseline measured in the same process:
 - throughput of the batched path (HostProtocol.data_received, what the reader thread runs) against
   the per-frame incremental path (decode frame by frame, one Point per frame);
-- reader-thread CPU at a 1 kHz emulator stream against a bare pty read loop, and with reads
-  not spaced (batches are paced by LinkTiming.pace_s in both);
+- reader-thread CPU at a 1 kHz emulator stream against a bare pty read loop, with reads decoded
+  in batches paced by LinkTiming.pace_s (the default) and each at once;
 - trigger -> subscriber latency with an in-memory sink and with a SQLite sink;
 - clock-sync error of the round-trip bound fit against the naive last-midpoint estimate,
   and, replayed on the same round trips, against a Klipper-style decayed regression (the
@@ -15,6 +15,7 @@ Every figure is printed next to a baseline measured in the same process:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sqlite3
 import sys
 import tempfile
@@ -169,17 +170,17 @@ def crossover() -> None:
     print("scalar/numpy per batch: " + ", ".join(row))
 
 
-def run_link(seconds: float, read_interval_s: float, faults_seed: int = 0) -> tuple[float, int]:
-    """Reader-thread CPU share (percent of one core) while streaming at 1 kHz."""
+def run_link(seconds: float, pace_s: float, faults_seed: int = 0) -> tuple[float, int]:
+    """Reader-thread CPU share (percent of one core) while streaming at 1 kHz, decoding reads
+    in batches paced by ``pace_s``."""
     arm = EmulatedArm(seed=faults_seed)
     arm.follow_trajectory()
     with PtyEmulator(arm) as port:
         pipeline = PointPipeline()
         sub = pipeline.subscribe(max_points=100_000)
         model = CompensationModel(paper_truth(), 1)
-        link = ArmLink(
-            port.path, pipeline, model=model, rate_hz=1000, read_interval_s=read_interval_s
-        )
+        link = ArmLink(port.path, pipeline, model=model, rate_hz=1000)
+        link.timing = dataclasses.replace(link.timing, pace_s=pace_s)
         link.start()
         assert link.wait_connected(5.0), link.last_error
         time.sleep(1.0)
@@ -224,15 +225,15 @@ def bare_read_loop(seconds: float) -> float:
 def cpu_at_1khz(seconds: float) -> None:
     print(f"\n== daemon-side CPU at a 1 kHz emulator stream ({seconds:.0f} s, reader thread) ==")
     bare = bare_read_loop(seconds / 2)
-    paced, rate = run_link(seconds, 0.002)
+    paced, rate = run_link(seconds, LinkTiming().pace_s)
     unpaced, _ = run_link(seconds / 2, 0.0)
     print(f"bare pty read loop (floor):  {bare:.2f} % of one core")
     print(
-        f"reads 2 ms apart, batches paced {LinkTiming().pace_s * 1e3:.0f} ms (defaults): "
+        f"a read per frame, batches paced {LinkTiming().pace_s * 1e3:.0f} ms (defaults): "
         f"{paced:.2f} % of one core at {rate} points/s "
         f"(x{paced / bare:.2f} the bare loop)"
     )
-    print(f"reads not spaced:           {unpaced:.2f} % of one core  (x{unpaced / bare:.2f})")
+    print(f"every read decoded at once:  {unpaced:.2f} % of one core  (x{unpaced / bare:.2f})")
 
 
 def sqlite_sink(path: Path):

@@ -76,7 +76,6 @@ class ArmLink:
         backoff_max_s: float = 2.0,
         incompatible_backoff_s: float = 1.0,
         read_timeout_s: float = 0.02,
-        read_interval_s: float = 0.002,
         delivered_events: Mapping[BootKey, KnownBoot] | None = None,
         on_error: Callable[[LinkError | Exception], object] | None = None,
         on_state: Callable[[LinkState], object] | None = None,
@@ -105,7 +104,6 @@ class ArmLink:
         self.backoff_initial_s = backoff_initial_s
         self.backoff_max_s = backoff_max_s
         self.incompatible_backoff_s = incompatible_backoff_s
-        self.read_interval_s = read_interval_s
         self.on_state = on_state
         self.on_contact = on_contact
         self.transport = Transport(url, baudrate, read_timeout_s)
@@ -311,24 +309,16 @@ class ArmLink:
         self._protocol = protocol
         self._meter.reset()
         self._apply(protocol.start(time.monotonic(), stop_first=not self._incompatible))
-        interval, next_read = self.read_interval_s, 0.0
         while not self._stop.is_set():
-            holding = protocol.stream.holding
-            if (interval or holding) and not protocol.commands.outstanding:
-                # Pacing reads halves the per-read cost at 1 kHz for at most this much latency;
-                # not while a command (a clock query) is out, so its answer is timed at once.
-                pause = next_read - time.monotonic()
-                if pause > 0:
-                    time.sleep(pause)
-            data = self.transport.read(wait=not holding)  # held reads are due at a deadline
+            # Wait for a byte or the protocol's next deadline, whichever is first: a byte wakes
+            # the loop even while reads are held for pacing, so a probe event in it is decoded
+            # at once and a clock reply is timed by the read that brought it.
+            data = self.transport.receive(protocol.deadline - time.monotonic())
             now = time.monotonic()
             if data:
                 self._apply(protocol.data_received(data, now, time.time() - now))
-                next_read = protocol.deadline if protocol.stream.holding else now + interval
             else:
                 self._apply(protocol.timer(now))
-                if protocol.stream.holding:
-                    next_read = protocol.deadline
             self.pipeline.service()
             if self._meter.due(now):
                 self._meter.update(now, self._counters.samples_received)

@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import logging
 import os
+import select
 import stat
 import threading
+import time
 
 import serial
 
@@ -24,6 +26,9 @@ log = logging.getLogger(__name__)
 
 DEFAULT_BAUDRATE = 921_600
 """Ignored by USB CDC-ACM and ptys; matters only for a real UART."""
+
+READ_BYTES = 65536
+"""At most this much per read: the bulk decoder's cost per frame is flat beyond it."""
 
 
 PTY_MAJORS = frozenset({3, *range(136, 144)})
@@ -54,8 +59,17 @@ def request_low_latency(port: serial.SerialBase, name: str) -> bool:
     return True
 
 
+def _descriptor(port: serial.SerialBase) -> int | None:
+    """The port's file descriptor, if its kind has one to wait on (not ``loop://``)."""
+    try:
+        fd = port.fileno()
+    except (AttributeError, NotImplementedError, serial.SerialException, OSError):
+        return None
+    return fd if isinstance(fd, int) and fd >= 0 else None
+
+
 class Transport:
-    """One pyserial port; ``read`` waits at most ``read_timeout_s`` and returns what is there."""
+    """One pyserial port; ``receive`` waits at most ``read_timeout_s`` and returns what is there."""
 
     def __init__(
         self,
@@ -74,6 +88,7 @@ class Transport:
         self.low_latency: bool | None = None
         """At the last open: whether low-latency mode was granted; None if not asked for."""
         self._port: serial.SerialBase | None = None
+        self._fd: int | None = None
         self._write_lock = threading.Lock()
 
     @property
@@ -111,6 +126,7 @@ class Transport:
             raise TransportError(f"cannot open {self.target} ({resolved}): {exc}") from exc
         self.resolved = resolved
         self._port = port
+        self._fd = _descriptor(port)
         real_device = not is_url(self.target) and not is_pty(resolved)
         self.low_latency = request_low_latency(port, self.name) if real_device else None
 
@@ -126,14 +142,41 @@ class Transport:
             raise TransportError(f"{self.name} is not open")
         return self._port
 
-    def read(self, wait: bool = True) -> bytes:
-        """Everything available, waiting up to the read timeout for the first byte (not at
-        all unless ``wait``: the caller has work due sooner)."""
+    def receive(self, timeout_s: float) -> bytes:
+        """Everything there once a first byte is, waiting at most ``timeout_s`` for it (and
+        never longer than the read timeout, so that stop() is noticed); b"" if none came.
+
+        A port with a file descriptor (a tty, a pty, ``socket://``) is waited on with select
+        and read with one os.read: at 1 kHz a read comes per frame, and pyserial's read costs
+        several system calls more each time. Other URL schemes go through pyserial.
+        """
         port = self._require()
+        timeout_s = min(max(timeout_s, 0.0), self.read_timeout_s)
+        if self._fd is None:
+            return self._read_port(port, timeout_s)
+        try:
+            ready, _, _ = select.select((self._fd,), (), (), timeout_s)
+            if not ready:
+                return b""
+            data = os.read(self._fd, READ_BYTES)
+        except BlockingIOError:
+            return b""
+        except (OSError, ValueError) as exc:
+            raise TransportError(f"reading {self.name} failed: {exc}") from exc
+        if not data:
+            raise TransportError(f"{self.name} was closed by the other end (unplugged?)")
+        return data
+
+    def _read_port(self, port: serial.SerialBase, timeout_s: float) -> bytes:
+        """pyserial's read, for ports without a descriptor: it waits the port's read timeout
+        or not at all, so a shorter wait is slept out first."""
         try:
             waiting = port.in_waiting
-            if not waiting and not wait:
-                return b""
+            if not waiting and timeout_s < self.read_timeout_s:
+                time.sleep(timeout_s)
+                waiting = port.in_waiting
+                if not waiting:
+                    return b""
             data = port.read(max(1, waiting))
             if data and not waiting:
                 more = port.in_waiting
@@ -153,7 +196,8 @@ class Transport:
                 raise TransportError(f"writing to {self.name} failed: {exc}") from exc
 
     def cancel_read(self) -> None:
-        """Wake a blocked read (stop()); a no-op for URL schemes that cannot."""
+        """Wake a blocked pyserial read (stop()); a no-op for URL schemes that cannot. A wait
+        on the descriptor ends by itself within the read timeout."""
         port = self._port
         cancel = getattr(port, "cancel_read", None)
         if cancel is not None:
@@ -163,7 +207,7 @@ class Transport:
                 log.debug("waking the reader of %s failed: %s", self.target, exc)
 
     def close(self) -> None:
-        port, self._port = self._port, None
+        port, self._port, self._fd = self._port, None, None
         if port is not None:
             try:
                 port.close()

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 from aacmm_daemon.driver.points import StoredAt
 from aacmm_daemon.services.errors import NoLivePointError
-from aacmm_daemon.store import ConflictError, PointRecord, Store, StoredPoint, StoreError
+from aacmm_daemon.store import PointRecord, Store, StoredPoint, StoreError
 
 if TYPE_CHECKING:
     from aacmm_daemon.driver import Point, TriggerEvent
@@ -89,33 +89,25 @@ class CaptureService:
     def record_trigger(self, event: TriggerEvent) -> StoredAt:
         """Trigger sink: store the event's point in the open session before it is announced.
 
-        A store failure propagates: the pipeline then holds the trigger and offers it again,
-        so no trigger is lost while the disk is full or busy. A session closed in the same
-        instant is not a failure: the trigger simply goes unstored.
+        One transaction finds the open session and stores the point, or notes the trigger
+        delivered when none is open. A store failure propagates: the pipeline then holds the
+        trigger and offers it again, so no trigger is lost while the disk is full or busy.
         """
-        stored = StoredAt(None, None)
+        record = point_record(
+            event.point,
+            "trigger",
+            event_id=event.event_id,
+            boot_id=event.boot_id,
+            temperatures_c=self.temperatures(),
+            arm_serial=event.serial,
+        )
         try:
-            session = self._store.open_session()
-            if session is not None:
-                record = point_record(
-                    event.point,
-                    "trigger",
-                    event_id=event.event_id,
-                    boot_id=event.boot_id,
-                    temperatures_c=self.temperatures(),
-                    arm_serial=event.serial,
-                )
-                try:
-                    point = self._store.add_point(session.id, record)
-                    stored = StoredAt(session.id, point.id)
-                except ConflictError as exc:
-                    log.warning("probe trigger %d not stored: %s", event.event_id, exc)
-            if stored.point_id is None:
-                self._store.record_delivery(event.boot_id, event.event_id, event.serial)
+            point = self._store.add_trigger(record)
         except StoreError:
             with self._lock:
                 self._failures += 1
             raise
+        stored = StoredAt(None, None) if point is None else StoredAt(point.session_id, point.id)
         with self._lock:
             if stored.point_id is None:
                 self._without_session += 1

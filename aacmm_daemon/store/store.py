@@ -183,6 +183,13 @@ class Store:
         self._count(points=new)
         return stored
 
+    def add_trigger(self, record: PointRecord | Mapping[str, Any]) -> StoredPoint | None:
+        """Store a probe trigger's point in the open session in one durable transaction, or,
+        with no session open, note the trigger delivered; the stored point, or None."""
+        stored, new = self._db.write(sessions.add_trigger, self._clock, PointRecord.coerce(record))
+        self._count(points=new)
+        return stored
+
     def points(
         self, session_id: int, after: int = 0, limit: int | None = None
     ) -> list[StoredPoint] | None:

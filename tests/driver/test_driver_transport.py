@@ -1,16 +1,18 @@
-"""Transport: low-latency mode is asked of real serial devices only, and never fails an open."""
+"""Transport: low-latency mode is asked of real serial devices only, and never fails an open;
+`receive` returns what arrived, nothing when nothing did, an error once the other end is gone."""
 
 from __future__ import annotations
 
 import logging
 import os
 import pty
+import tty
 from collections.abc import Iterator
 
 import pytest
 import serial
 
-from aacmm_daemon.driver import Transport
+from aacmm_daemon.driver import Transport, TransportError
 from aacmm_daemon.driver.transport import is_pty, request_low_latency
 
 
@@ -54,5 +56,46 @@ def test_a_url_is_not_asked_for_low_latency() -> None:
     transport.open()
     try:
         assert transport.low_latency is None
+    finally:
+        transport.close()
+
+
+def test_receive_returns_what_the_other_end_wrote_and_nothing_once_it_is_read() -> None:
+    master, slave = pty.openpty()
+    try:
+        tty.setraw(slave)
+        transport = Transport(os.ttyname(slave))
+        transport.open()
+        try:
+            os.write(master, b"\xa5frame")
+            assert transport.receive(5.0) == b"\xa5frame"
+            assert transport.receive(0.0) == b"", "nothing more is there"
+        finally:
+            transport.close()
+    finally:
+        os.close(slave)
+        os.close(master)
+
+
+def test_receive_on_a_pty_whose_other_end_closed_is_a_transport_error() -> None:
+    master, slave = pty.openpty()
+    transport = Transport(os.ttyname(slave))
+    transport.open()
+    try:
+        os.close(master)
+        with pytest.raises(TransportError):
+            transport.receive(5.0)
+    finally:
+        transport.close()
+        os.close(slave)
+
+
+def test_a_url_without_a_descriptor_is_read_through_pyserial() -> None:
+    transport = Transport("loop://")
+    transport.open()
+    try:
+        assert transport.receive(0.0) == b""
+        transport.write(b"\xa5frame")
+        assert transport.receive(5.0) == b"\xa5frame"
     finally:
         transport.close()

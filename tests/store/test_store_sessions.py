@@ -135,6 +135,26 @@ def test_a_redelivered_trigger_is_stored_once(store: Store, make_record: MakeRec
     assert store.stats()["points"] == 5
 
 
+def test_a_trigger_goes_to_the_open_session_or_is_noted_delivered(
+    store: Store, make_record: MakeRecord
+) -> None:
+    """One transaction finds the open session and stores the trigger's point in it."""
+    store.record_boot(7, 1000, "ARM")
+
+    def trigger(event_id: int) -> PointRecord:
+        return make_record(source="trigger", event_id=event_id, boot_id=7, arm_serial="ARM")
+
+    assert store.add_trigger(trigger(4)) is None, "no session is open"
+    assert tuple(store.known_boots()[("ARM", 7)]) == (1000, 4), "but the trigger is delivered"
+    store.create_session("closed")
+    store.close_session(1)
+    session = store.create_session("open")
+    stored = store.add_trigger(trigger(5))
+    assert stored is not None and stored.session_id == session.id
+    assert store.add_trigger(trigger(5)) == stored, "a redelivered trigger is stored once"
+    assert store.points(session.id) == [stored] and store.stats()["points"] == 1
+
+
 def test_closed_and_unknown_sessions(store: Store, make_record: MakeRecord) -> None:
     session = store.create_session("s")
     trigger = make_record(source="trigger", event_id=1, boot_id=9)
