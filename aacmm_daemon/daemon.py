@@ -20,6 +20,7 @@ import logging
 import shutil
 import signal
 import socket
+import sys
 import tempfile
 import threading
 import time
@@ -60,6 +61,11 @@ LISTEN_BACKLOG = 2048
 """Connections the kernel queues before accept (capped by net.core.somaxconn): a burst of a
 thousand connects must not overflow it, or clients wait a whole SYN retransmit (1 s)."""
 WS_MAX_MESSAGE_BYTES = 64 * 1024  # clients only ever send small control messages
+GIL_SWITCH_INTERVAL_S = 0.0005
+"""A trigger crosses four threads (reader, trigger sink, store writer, event loop; five with
+the emulator), each woken by I/O and then waiting for the GIL while another one computes.
+Python's default of 5 ms bounds each such wait; 0.5 ms took trigger -> WebSocket from about
+5.0/9.0 ms to 4.1-4.3/7.5-8.6 ms (p50/p99) with the in-process emulator at 1 kHz."""
 
 
 class DaemonError(Exception):
@@ -173,6 +179,8 @@ class Daemon:
         """Start, serve until SIGTERM/SIGINT or stop(), shut down; the exit code."""
         settings = self.settings
         with contextlib.ExitStack() as stack:
+            stack.callback(sys.setswitchinterval, sys.getswitchinterval())
+            sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
             sock = stack.enter_context(listen_socket(settings.host, settings.http_port))
             self.port = sock.getsockname()[1]
             store = Store(Path(settings.data_dir) / STORE_FILE)

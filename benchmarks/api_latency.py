@@ -6,8 +6,8 @@ next to a baseline measured in the same run:
 - trigger -> WebSocket client latency, p50 / p99 (the bar: p99 < 10 ms), from the instant the
   arm latched the trigger (the event's host_time) and from the HTTP request that fired it,
   against a plain GET /healthz round trip, and the latch p99 against a bare SQLite WAL commit
-  (synchronous=FULL) timed here on the same disk (the bar: <= 3x that p99 + 2 ms; a trigger
-  is committed before it is announced);
+  (synchronous=FULL) timed here on the same disk, one after each trigger so that both see the
+  same load (the bar: <= 3x that p99 + 2 ms; a trigger is committed before it is announced);
 - the daemon process's CPU at 1 kHz with one default-rate WebSocket client, against a process
   running the same in-process emulator and only a bare pty read loop (the bar: <= 3x);
 - live points per second one WebSocket client receives unthrottled (?rate_hz=0), against the
@@ -108,8 +108,11 @@ def healthz_round_trip(base: str, count: int) -> list[float]:
     return samples
 
 
-async def trigger_latency(base: str, count: int) -> tuple[list[float], list[float]]:
-    """(from the latch instant, from the HTTP request) in ms, one trigger at a time."""
+async def trigger_latency(
+    base: str, count: int, commits: BareCommits
+) -> tuple[list[float], list[float]]:
+    """(from the latch instant, from the HTTP request) in ms, one trigger at a time, each
+    followed by one bare commit, so both see the same load on the machine and its disk."""
     from_latch, from_request = [], []
     uri = base.replace("http", "ws") + "/v1/points/stream?rate_hz=1"
     async with websockets.connect(uri) as ws, httpx.AsyncClient(base_url=base) as http:
@@ -124,6 +127,7 @@ async def trigger_latency(base: str, count: int) -> tuple[list[float], list[floa
             assert message["event_id"] == (await fire).json()["event_id"]
             from_latch.append((received_wall - message["host_time"]) * 1e3)
             from_request.append((received - started) * 1e3)
+            commits.once()
             await asyncio.sleep(0.01)
     return from_latch, from_request
 
@@ -146,20 +150,24 @@ def points_in(message: str | bytes) -> int:
     return {"point": 1, "points": len(decoded.get("points", ()))}.get(decoded["type"], 0)
 
 
-def sqlite_commit_ms(directory: Path, count: int) -> list[float]:
+class BareCommits:
     """One-row commits to a WAL database with synchronous=FULL, as the store's are, in ms."""
-    db = sqlite3.connect(directory / "bare.sqlite3")
-    db.execute("PRAGMA journal_mode=WAL")
-    db.execute("PRAGMA synchronous=FULL")
-    db.execute("CREATE TABLE t (boot INTEGER, id INTEGER, x REAL, y REAL, z REAL)")
-    samples = []
-    for i in range(count):
+
+    def __init__(self, directory: Path) -> None:
+        self.samples: list[float] = []
+        self._db = sqlite3.connect(directory / "bare.sqlite3")
+        self._db.execute("PRAGMA journal_mode=WAL")
+        self._db.execute("PRAGMA synchronous=FULL")
+        self._db.execute("CREATE TABLE t (boot INTEGER, id INTEGER, x REAL, y REAL, z REAL)")
+
+    def once(self) -> None:
         started = time.perf_counter()
-        with db:
-            db.execute("INSERT INTO t VALUES (?, ?, ?, ?, ?)", (1, i, 1.0, 2.0, 3.0))
-        samples.append((time.perf_counter() - started) * 1e3)
-    db.close()
-    return samples
+        with self._db:
+            self._db.execute("INSERT INTO t VALUES (?, ?, ?, ?, ?)", (1, 0, 1.0, 2.0, 3.0))
+        self.samples.append((time.perf_counter() - started) * 1e3)
+
+    def close(self) -> None:
+        self._db.close()
 
 
 def process_cpu_s(pid: int) -> float:
@@ -269,7 +277,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="aacmm-bench-") as scratch:
         with daemon(1000, Path(scratch) / "1k") as (base, pid):
             baseline = percentiles(healthz_round_trip(base, triggers))
-            latch, request = (percentiles(s) for s in asyncio.run(trigger_latency(base, triggers)))
+            commits = BareCommits(Path(scratch))
+            latency = asyncio.run(trigger_latency(base, triggers, commits))
+            latch, request = (percentiles(s) for s in latency)
+            commit = percentiles(commits.samples)
+            commits.close()
             print(f"daemon at {base}, emulated arm at 1 kHz ({triggers} triggers)")
             print(
                 f"  GET /healthz round trip  p50 {baseline[0]:6.2f} ms  p99 {baseline[1]:6.2f} ms"
@@ -280,10 +292,10 @@ def main() -> None:
                     f"(p50 x{p50 / baseline[0]:.1f} healthz; p99 bar 10 ms: "
                     f"{'met' if p99 < 10 else 'MISSED'})"
                 )
-            commit = percentiles(sqlite_commit_ms(Path(scratch), triggers))
             bar = 3 * commit[1] + 2
             print(
-                f"  bare SQLite WAL commit (synchronous=FULL, same disk) p50 {commit[0]:6.2f} ms  "
+                f"  bare SQLite WAL commit (synchronous=FULL, same disk, one after each trigger) "
+                f"p50 {commit[0]:6.2f} ms  "
                 f"p99 {commit[1]:6.2f} ms; latch p99 x{latch[1] / commit[1]:.2f} of it "
                 f"(bar 3x + 2 ms = {bar:.2f} ms: {'met' if latch[1] <= bar else 'MISSED'})"
             )
