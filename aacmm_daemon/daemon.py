@@ -40,7 +40,6 @@ from aacmm_daemon.api.connections import (
 from aacmm_daemon.api.read_limits import ReadLimit
 from aacmm_daemon.config import Settings
 from aacmm_daemon.driver import ArmLink, CompensationModel, PointPipeline
-from aacmm_daemon.driver.temperature import configure_temperatures
 from aacmm_daemon.emulator.options import EmulatorSetup
 from aacmm_daemon.emulator.port import PtyEmulator
 from aacmm_daemon.emulator.trigger_timer import TriggerTimer
@@ -190,7 +189,12 @@ class Daemon:
             pipeline = PointPipeline(trigger_sink=capture.record_trigger, background=True)
             stack.callback(pipeline.close)
             model = CompensationModel()  # the active set: the link reads it, the service swaps it
-            configure_temperatures(model.temperatures, settings)
+            model.temperatures.configure(
+                max_drift_k=settings.temperature_max_drift_k,
+                max_rate_k_per_min=settings.temperature_max_rate_k_per_min,
+                refuse_triggers=settings.temperature_refuse_triggers,
+                interval_ms=settings.temperature_report_interval_ms,
+            )
             capture.temperatures = lambda: model.temperatures.readings
             parameters = ParameterService(store, model)
             active = parameters.ensure_active(load_nominal(settings))

@@ -23,12 +23,8 @@ import threading
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 from aacmm_daemon.kinematics import ParameterSet
-
-if TYPE_CHECKING:
-    from aacmm_daemon.settings import Settings
 
 log = logging.getLogger(__name__)
 
@@ -201,13 +197,3 @@ class TemperatureMonitor:
         if not self.refuse_triggers:
             return None
         return self.state().refusal
-
-
-def configure_temperatures(monitor: TemperatureMonitor, settings: Settings) -> None:
-    """The daemon's temperature settings (settings.py: temperature_*)."""
-    monitor.configure(
-        max_drift_k=settings.temperature_max_drift_k,
-        max_rate_k_per_min=settings.temperature_max_rate_k_per_min,
-        refuse_triggers=settings.temperature_refuse_triggers,
-        interval_ms=settings.temperature_report_interval_ms,
-    )
