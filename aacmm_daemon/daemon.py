@@ -39,7 +39,7 @@ from aacmm_daemon.api.connections import (
 )
 from aacmm_daemon.api.read_limits import ReadLimit
 from aacmm_daemon.config import Settings
-from aacmm_daemon.driver import ArmLink, CompensationModel, PointPipeline
+from aacmm_daemon.driver import ArmLink, CompensationModel, LinkTiming, PointPipeline
 from aacmm_daemon.emulator.options import EmulatorSetup
 from aacmm_daemon.emulator.port import PtyEmulator
 from aacmm_daemon.emulator.trigger_timer import TriggerTimer
@@ -205,8 +205,7 @@ class Daemon:
                 pipeline,
                 model=model,
                 baudrate=settings.baudrate,
-                stale_timeout_s=settings.stale_timeout_s,
-                rate_hz=rate_hz,
+                timing=LinkTiming(rate_hz=rate_hz, stale_timeout_s=settings.stale_timeout_s),
                 delivered_events=store.known_boots(),
                 on_contact=store.record_boot,
             )

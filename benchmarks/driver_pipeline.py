@@ -15,7 +15,6 @@ Every figure is printed next to a baseline measured in the same process:
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sqlite3
 import sys
 import tempfile
@@ -179,8 +178,7 @@ def run_link(seconds: float, pace_s: float, faults_seed: int = 0) -> tuple[float
         pipeline = PointPipeline()
         sub = pipeline.subscribe(max_points=100_000)
         model = CompensationModel(paper_truth(), 1)
-        link = ArmLink(port.path, pipeline, model=model, rate_hz=1000)
-        link.timing = dataclasses.replace(link.timing, pace_s=pace_s)
+        link = ArmLink(port.path, pipeline, model=model, timing=LinkTiming(pace_s=pace_s))
         link.start()
         assert link.wait_connected(5.0), link.last_error
         time.sleep(1.0)

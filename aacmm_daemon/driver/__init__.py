@@ -23,7 +23,7 @@ from aacmm_daemon.driver.pipeline import PointPipeline, Subscription
 from aacmm_daemon.driver.points import ButtonChange, Point, PointBatch, StoredAt, TriggerEvent
 from aacmm_daemon.driver.protocol import HostProtocol
 from aacmm_daemon.driver.statistics import LinkState, LinkStats
-from aacmm_daemon.driver.timing import LinkTiming
+from aacmm_daemon.driver.timing import LinkTiming, Reconnect
 from aacmm_daemon.driver.transport import Transport
 
 __all__ = [
@@ -47,6 +47,7 @@ __all__ = [
     "Point",
     "PointBatch",
     "PointPipeline",
+    "Reconnect",
     "StaleLinkError",
     "StoredAt",
     "Subscription",

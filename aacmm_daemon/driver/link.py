@@ -6,7 +6,7 @@ streaming (until an I/O error, a stale line or stop()) -> BACKOFF -> CONNECTING 
 All protocol decisions are `HostProtocol`'s (protocol.py); this module reads, hands the bytes
 and the time to it, and carries out the effects it returns.
 A device with another protocol major version is refused: INCOMPATIBLE, never streamed from,
-and identified again (IDENTIFY only, SPEC section 15) every ``incompatible_backoff_s``, so a
+and identified again (IDENTIFY only, SPEC section 15) every ``Reconnect.incompatible_s``, so a
 compatible arm plugged in in its place is taken within about a second. Every error is logged,
 counted, kept as ``last_error`` and passed to ``on_error``; nothing raised on the reader thread
 ends the thread.
@@ -21,7 +21,6 @@ import time
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 
-from aacmm_daemon.driver.commands import COMMAND_ATTEMPTS, COMMAND_TIMEOUT_S
 from aacmm_daemon.driver.compensation import CompensationModel
 from aacmm_daemon.driver.effects import (
     ButtonReady,
@@ -46,16 +45,15 @@ from aacmm_daemon.driver.statistics import (
     LinkState,
     LinkStats,
 )
-from aacmm_daemon.driver.timing import LinkTiming
+from aacmm_daemon.driver.timing import LinkTiming, Reconnect
 from aacmm_daemon.driver.transport import DEFAULT_BAUDRATE, Transport
 from firmware_protocol import PROTOCOL_MAJOR, IdentifyReply
 
 log = logging.getLogger(__name__)
 
 CLOCK_FRAME_BYTES = 15
-
-DEFAULT_STALE_TIMEOUT_S = 0.5
-"""The daemon's default (SPEC section 14); raised to the spec's lower limit at slow rates."""
+DEFAULT_TIMING = LinkTiming()
+DEFAULT_RECONNECT = Reconnect()
 
 
 class ArmLink:
@@ -68,45 +66,28 @@ class ArmLink:
         *,
         model: CompensationModel | None = None,
         baudrate: int = DEFAULT_BAUDRATE,
-        stale_timeout_s: float = DEFAULT_STALE_TIMEOUT_S,
-        rate_hz: int = 1000,
-        command_timeout_s: float = COMMAND_TIMEOUT_S,
-        command_attempts: int = COMMAND_ATTEMPTS,
-        backoff_initial_s: float = 0.1,
-        backoff_max_s: float = 2.0,
-        incompatible_backoff_s: float = 1.0,
-        read_timeout_s: float = 0.02,
+        timing: LinkTiming = DEFAULT_TIMING,
+        reconnect: Reconnect = DEFAULT_RECONNECT,
         delivered_events: Mapping[BootKey, KnownBoot] | None = None,
         on_error: Callable[[LinkError | Exception], object] | None = None,
         on_state: Callable[[LinkState], object] | None = None,
         on_contact: Callable[[int, int, str], object] | None = None,
     ) -> None:
         """``model`` is the one holder of the active parameter set (shared with the parameter
-        service; nominal if not given). ``delivered_events`` is the durable record of the
-        boots met before, {(serial, boot_id): highest delivered id, or (T0 ticks, highest
-        delivered id or None)}. ``on_contact(boot_id, t0_ticks, serial)`` is called on the
-        reader thread at first contact with a boot, before any of its events is judged owned;
-        it should make the record durable (SPEC section 11.2) and return."""
-        if not 1 <= rate_hz <= 0xFFFF:
-            raise ValueError(f"stream rate must be 1..65535 Hz, got {rate_hz}")
-        if stale_timeout_s <= 0:
-            raise ValueError(f"stale timeout must be positive, got {stale_timeout_s}")
-        if command_timeout_s <= 0 or command_attempts < 1:
-            raise ValueError(
-                f"commands need a positive timeout and at least one attempt, got "
-                f"{command_timeout_s} s and {command_attempts}"
-            )
+        service; nominal if not given). ``timing`` holds the connection's numbers (stream
+        rate, stale and command timeouts, pacing). ``delivered_events`` is the durable record
+        of the boots met before, {(serial, boot_id): highest delivered id, or (T0 ticks,
+        highest delivered id or None)}. ``on_contact(boot_id, t0_ticks, serial)`` is called on
+        the reader thread at first contact with a boot, before any of its events is judged
+        owned; it should make the record durable (SPEC section 11.2) and return."""
         self.url = url
         self.pipeline = pipeline
         self.model = CompensationModel() if model is None else model
-        self.stale_timeout_s = stale_timeout_s
-        self.timing = LinkTiming(rate_hz, stale_timeout_s, command_timeout_s, command_attempts)
-        self.backoff_initial_s = backoff_initial_s
-        self.backoff_max_s = backoff_max_s
-        self.incompatible_backoff_s = incompatible_backoff_s
+        self.timing = timing
+        self.reconnect = reconnect
         self.on_state = on_state
         self.on_contact = on_contact
-        self.transport = Transport(url, baudrate, read_timeout_s)
+        self.transport = Transport(url, baudrate)
         self.ledger = EventLedger(delivered_events)
         self._errors = ErrorLog(url, on_error)
         self._counters = Counters()
@@ -118,7 +99,7 @@ class ArmLink:
         self._identity: IdentifyReply | None = None
         self._handshakes = 0
         self._streamed = False
-        self._stale_s = stale_timeout_s
+        self._stale_s = timing.stale_timeout_s
         self._incompatible = False
         self._retries = 0
         self._totals_lock = threading.Lock()
@@ -272,7 +253,7 @@ class ArmLink:
             )
 
     def _run(self) -> None:
-        backoff = self.backoff_initial_s
+        backoff = self.reconnect.initial_s
         while not self._stop.is_set():
             self._set_state(LinkState.CONNECTING)
             incompatible = False
@@ -290,12 +271,12 @@ class ArmLink:
             if self._stop.is_set():
                 break
             if streamed:
-                backoff = self.backoff_initial_s
+                backoff = self.reconnect.initial_s
             if incompatible:
-                delay = self.incompatible_backoff_s
+                delay = self.reconnect.incompatible_s
             else:
                 self._set_state(LinkState.BACKOFF)
-                delay, backoff = backoff, min(2 * backoff, self.backoff_max_s)
+                delay, backoff = backoff, min(2 * backoff, self.reconnect.max_s)
             self._stop.wait(delay)
         self._set_state(LinkState.DISCONNECTED)
 
@@ -358,10 +339,10 @@ class ArmLink:
 
     def _use_stale_timeout(self, stale_s: float) -> None:
         """Log once (per value) that the configured timeout is below the protocol's limit."""
-        if stale_s != self.stale_timeout_s and stale_s != self._stale_s:
+        if stale_s != self.timing.stale_timeout_s and stale_s != self._stale_s:
             log.warning(
                 "stale timeout %.3f s is below the protocol's limit at this rate; using %.3f s",
-                self.stale_timeout_s,
+                self.timing.stale_timeout_s,
                 stale_s,
             )
         self._stale_s = stale_s

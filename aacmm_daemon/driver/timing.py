@@ -42,6 +42,8 @@ class LinkTiming:
 
     rate_hz: int = 1000
     stale_timeout_s: float = 0.5
+    """No frame for this long and the link is stale (SPEC section 14); raised to the spec's
+    lower limit at slow rates (`stale_limit`)."""
     command_timeout_s: float = COMMAND_TIMEOUT_S
     command_attempts: int = COMMAND_ATTEMPTS
     idle_s: float = 0.02
@@ -52,3 +54,26 @@ class LinkTiming:
     """While the arm streams and no command is out, reads are held this long (or until
     `PACE_BYTES`) and decoded as one batch: a batch's fixed numpy cost, paid less often.
     0 decodes every read at once. Keep it well under ``idle_s``."""
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.rate_hz <= 0xFFFF:
+            raise ValueError(f"stream rate must be 1..65535 Hz, got {self.rate_hz}")
+        if self.stale_timeout_s <= 0:
+            raise ValueError(f"stale timeout must be positive, got {self.stale_timeout_s}")
+        if self.command_timeout_s <= 0 or self.command_attempts < 1:
+            raise ValueError(
+                f"commands need a positive timeout and at least one attempt, got "
+                f"{self.command_timeout_s} s and {self.command_attempts}"
+            )
+
+
+@dataclass(frozen=True, slots=True)
+class Reconnect:
+    """How long the link waits before it opens the port again."""
+
+    initial_s: float = 0.1
+    """After a connection that streamed; doubled after each one that did not."""
+    max_s: float = 2.0
+    incompatible_s: float = 1.0
+    """After a device of another protocol major version: it is identified again this often,
+    so a compatible arm plugged in in its place is taken within about a second."""

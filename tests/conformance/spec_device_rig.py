@@ -24,7 +24,7 @@ import numpy as np
 import serial
 from waiting import wait_for as poll
 
-from aacmm_daemon.driver import ArmLink, PointBatch, PointPipeline, TriggerEvent
+from aacmm_daemon.driver import ArmLink, LinkTiming, PointBatch, PointPipeline, TriggerEvent
 from firmware_protocol import Ack, Frame, HostMessage, Nak, StreamDecoder, encode
 
 SOURCE = Path(__file__).with_name("spec_device.c")
@@ -276,9 +276,11 @@ def wait_for(condition: Callable[[], bool], timeout_s: float, what: str) -> None
     poll(condition, timeout_s, what)
 
 
-def start_link(device: SpecDevice, collector: Collector, rate_hz: int, **options: Any) -> ArmLink:
+def start_link(
+    device: SpecDevice, collector: Collector, timing: LinkTiming, **options: Any
+) -> ArmLink:
     """The daemon's driver on the device's pty, already streaming."""
-    link = ArmLink(device.path, collector.pipeline, rate_hz=rate_hz, **options)
+    link = ArmLink(device.path, collector.pipeline, timing=timing, **options)
     link.start()
     assert link.wait_connected(5.0), f"the driver never streamed: {link.stats().last_error}"
     return link

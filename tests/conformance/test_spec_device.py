@@ -24,6 +24,7 @@ from spec_device_rig import (
     wait_for,
 )
 
+from aacmm_daemon.driver import LinkTiming, Reconnect
 from aacmm_daemon.kinematics import ParameterSet, probe_points
 from firmware_protocol import (
     Ack,
@@ -281,7 +282,7 @@ def check_points(config: DeviceConfig, collector: Collector) -> None:
 def test_the_driver_streams_the_held_pose_in_device_time(spec_device) -> None:
     device = spec_device()
     collector = Collector()
-    link = start_link(device, collector, RATE_HZ)
+    link = start_link(device, collector, LinkTiming(RATE_HZ))
     try:
         wait_for(lambda: collector.points() >= 100, 30.0, "100 points")
         stats = link.stats()
@@ -303,7 +304,7 @@ def test_the_driver_unwraps_the_32_bit_sample_time(spec_device) -> None:
     wrap_s = WRAP / 2_000_000
     device = spec_device(uptime_s=wrap_s - 0.4)
     collector = Collector()
-    link = start_link(device, collector, RATE_HZ)
+    link = start_link(device, collector, LinkTiming(RATE_HZ))
     try:
         wait_for(lambda: collector.points() >= 200, 30.0, "200 points")
     finally:
@@ -317,15 +318,8 @@ def test_the_driver_unwraps_the_32_bit_sample_time(spec_device) -> None:
 def test_each_probe_event_is_delivered_once_across_a_hung_arm(spec_device) -> None:
     device = spec_device(probe_ms=20, probe_count=60)
     collector = Collector()
-    link = start_link(
-        device,
-        collector,
-        RATE_HZ,
-        stale_timeout_s=0.4,
-        command_timeout_s=0.2,
-        backoff_initial_s=0.05,
-        backoff_max_s=0.2,
-    )
+    timing = LinkTiming(RATE_HZ, stale_timeout_s=0.4, command_timeout_s=0.2)
+    link = start_link(device, collector, timing, reconnect=Reconnect(0.05, 0.2))
     try:
         wait_for(lambda: len(collector.stored) >= 10, 30.0, "ten probe events")
         device.pause()
@@ -351,7 +345,7 @@ def test_probe_events_lost_on_the_line_are_re_requested_and_delivered_once(spec_
     # event 32, the last one, is lost too: only the SEQ gap shows it
     device = spec_device(probe_ms=20, probe_count=32, lose_every=4)
     collector = Collector()
-    link = start_link(device, collector, RATE_HZ)
+    link = start_link(device, collector, LinkTiming(RATE_HZ))
     try:
         wait_for(lambda: len(collector.stored) >= 32, 30.0, "all 32 probe events")
         assert link.sync()
@@ -366,7 +360,7 @@ def test_probe_events_lost_on_the_line_are_re_requested_and_delivered_once(spec_
 def test_events_fired_while_no_host_is_connected_are_replayed_after_a_replug(spec_device) -> None:
     device = spec_device(probe_ms=20, probe_count=40)
     collector = Collector()
-    first = start_link(device, collector, RATE_HZ)
+    first = start_link(device, collector, LinkTiming(RATE_HZ))
     try:
         wait_for(lambda: len(collector.stored) >= 5, 30.0, "five probe events")
     finally:
@@ -374,7 +368,7 @@ def test_events_fired_while_no_host_is_connected_are_replayed_after_a_replug(spe
     device.wait_note("probes-done")  # the arm keeps triggering with the port closed
     boot = (device.config.serial, device.config.boot_id)
     delivered = {boot: max(e.event_id for e in collector.stored)}
-    second = start_link(device, collector, RATE_HZ, delivered_events=delivered)
+    second = start_link(device, collector, LinkTiming(RATE_HZ), delivered_events=delivered)
     try:
         wait_for(lambda: len(collector.stored) >= 40, 30.0, "all 40 probe events")
         assert second.sync()

@@ -19,6 +19,7 @@ from aacmm_daemon.driver import (
     CompensationModel,
     PointBatch,
     PointPipeline,
+    Reconnect,
     TriggerEvent,
 )
 from aacmm_daemon.emulator import DeviceEngine, EmulatedArm, Faults, PtyEmulator
@@ -54,8 +55,7 @@ class Rig:
         self._wake = threading.Event()
         self.sub = self.pipeline.subscribe(notify=self._wake.set, max_points=1_000_000)
         self._options = {
-            "backoff_initial_s": 0.05,
-            "backoff_max_s": 0.2,
+            "reconnect": Reconnect(initial_s=0.05, max_s=0.2),
             "model": CompensationModel(paper_truth(), 1),
             **link_options,
         }

@@ -10,7 +10,15 @@ import pytest
 import serial
 from driver_rig import EngineServer, wait_for
 
-from aacmm_daemon.driver import ArmLink, CompensationModel, LinkState, PointPipeline, StaleLinkError
+from aacmm_daemon.driver import (
+    ArmLink,
+    CompensationModel,
+    LinkState,
+    LinkTiming,
+    PointPipeline,
+    Reconnect,
+    StaleLinkError,
+)
 from aacmm_daemon.emulator import EmulatedArm, Faults
 from aacmm_daemon.kinematics import paper_truth
 from firmware_protocol import Identify, MessageType, StartStream, StopStream, encode
@@ -48,7 +56,7 @@ def test_a_new_host_stops_the_previous_hosts_stream_first_and_takes_its_frames_c
 
 def test_a_fault_keeps_the_link_alive_with_pings_and_the_stream_resumes_when_it_clears(rig) -> None:
     arm = EmulatedArm(seed=31)
-    r = rig(arm, stale_timeout_s=0.3)
+    r = rig(arm, timing=LinkTiming(stale_timeout_s=0.3))
     wait_for(lambda: r.points_since(0) >= 50, 5.0, "first points")
     arm.set_error_code(0x42)
     wait_for(lambda: r.link.state is LinkState.IDLE, 2.0, "the link to see the arm idle")
@@ -90,10 +98,10 @@ def test_an_arm_at_fault_at_connection_is_idle_not_a_reconnect_loop(rig) -> None
 def test_a_stale_timeout_below_the_protocols_limit_is_raised_and_said_once(
     rig, tmp_path, caplog: pytest.LogCaptureFixture
 ) -> None:
-    assert ArmLink("/dev/null", PointPipeline()).stale_timeout_s == 0.5, "the daemon's default"
+    assert ArmLink("/dev/null", PointPipeline()).timing.stale_timeout_s == 0.5, "the default"
     arm = EmulatedArm(seed=33)
     with caplog.at_level(logging.WARNING, logger="aacmm_daemon.driver"):
-        r = rig(arm, link_path=tmp_path / "arm", rate_hz=5, stale_timeout_s=0.1)
+        r = rig(arm, link_path=tmp_path / "arm", timing=LinkTiming(rate_hz=5, stale_timeout_s=0.1))
         # SAMPLEs 0.2 s apart: a 0.1 s timeout would call the link stale between any two
         wait_for(lambda: r.points_since(0) >= 6, 30.0, "six points at 5 Hz")
         assert r.link.sync()
@@ -111,7 +119,13 @@ def test_an_arm_that_stops_answering_commands_makes_the_link_stale() -> None:
     pipeline = PointPipeline()
     truth = CompensationModel(paper_truth(), 1)
     with EngineServer(arm) as server:
-        link = ArmLink(server.url, pipeline, model=truth, on_error=errors.append, backoff_max_s=0.2)
+        link = ArmLink(
+            server.url,
+            pipeline,
+            model=truth,
+            on_error=errors.append,
+            reconnect=Reconnect(max_s=0.2),
+        )
         link.start()
         try:
             assert link.wait_connected(5.0), link.last_error

@@ -7,6 +7,7 @@ import time
 import numpy as np
 from driver_rig import wait_for
 
+from aacmm_daemon.driver import LinkTiming
 from aacmm_daemon.emulator import EmulatedArm, Faults
 from aacmm_daemon.kinematics import paper_truth, probe_points
 
@@ -27,7 +28,9 @@ def test_fault_run_has_no_wrong_pose_and_every_trigger_exactly_once(rig, tmp_pat
         seed=11,
     )
     # Each replug makes a new pty: the link follows the symlink, as udev keeps /dev/aacmm.
-    r = rig(arm, faults=faults, link_path=tmp_path / "aacmm", stale_timeout_s=0.5)
+    r = rig(
+        arm, faults=faults, link_path=tmp_path / "aacmm", timing=LinkTiming(stale_timeout_s=0.5)
+    )
     fired: list[int] = []
     end = time.monotonic() + RUN_S
     while time.monotonic() < end:

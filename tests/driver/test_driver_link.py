@@ -10,7 +10,15 @@ import numpy as np
 import pytest
 from driver_rig import EngineServer, wait_for
 
-from aacmm_daemon.driver import ArmLink, ButtonChange, CompensationModel, LinkState, PointPipeline
+from aacmm_daemon.driver import (
+    ArmLink,
+    ButtonChange,
+    CompensationModel,
+    LinkState,
+    LinkTiming,
+    PointPipeline,
+    Reconnect,
+)
 from aacmm_daemon.emulator import EmulatedArm, Faults, PtyEmulator
 from aacmm_daemon.kinematics import ParameterSet, paper_truth, probe_points
 
@@ -109,7 +117,7 @@ def test_protocol_major_mismatch_is_refused(
 ) -> None:
     arm = EmulatedArm(seed=6, protocol_version=version)
     with caplog.at_level(logging.ERROR, logger="aacmm_daemon.driver"):
-        r = rig(arm, start=False, incompatible_backoff_s=0.2)
+        r = rig(arm, start=False, reconnect=Reconnect(0.05, 0.2, incompatible_s=0.2))
         r.start(wait=accepted)
         if accepted:
             assert r.link.stats().protocol_version == "1.9"
@@ -180,7 +188,11 @@ def test_encoder_errors_yield_no_points_and_are_counted(rig) -> None:
 def test_a_stalled_arm_is_stale_and_the_link_reconnects(rig) -> None:
 
     arm = EmulatedArm(seed=9)
-    r = rig(arm, faults=Faults(stall_per_s=0.7, stall_s=0.6, seed=2), stale_timeout_s=0.25)
+    r = rig(
+        arm,
+        faults=Faults(stall_per_s=0.7, stall_s=0.6, seed=2),
+        timing=LinkTiming(stale_timeout_s=0.25),
+    )
     wait_for(lambda: "no frame" in (r.link.last_error or ""), 10.0, "a stale link")
     wait_for(lambda: r.link.wait_connected(0) and r.link.stats().reconnects >= 1, 10.0, "reconnect")
     transitions = r.link.stats().state_transitions
@@ -240,7 +252,7 @@ def test_a_missing_device_is_reported_not_raised() -> None:
     link = ArmLink(
         "/nonexistent/aacmm",
         PointPipeline(),
-        backoff_initial_s=0.01,
+        reconnect=Reconnect(initial_s=0.01),
         on_error=on_error,
         on_state=states.append,
     )
@@ -273,7 +285,8 @@ def test_a_socket_url_streams_like_a_serial_port() -> None:
 
 def test_a_port_that_echoes_is_no_arm() -> None:
     errors: list[Exception] = []
-    link = ArmLink("loop://", PointPipeline(), command_timeout_s=0.05, on_error=errors.append)
+    timing = LinkTiming(command_timeout_s=0.05)
+    link = ArmLink("loop://", PointPipeline(), timing=timing, on_error=errors.append)
     link.start()
     wait_for(lambda: bool(errors), 5.0, "the handshake to give up")
     link.stop()
@@ -346,7 +359,7 @@ def test_a_failing_contact_record_is_reported_and_the_link_streams_on(rig) -> No
 def test_a_compatible_arm_replacing_an_incompatible_one_is_identified_again(rig, tmp_path) -> None:
     """F2: after a protocol 2.0 arm, a 1.x arm plugged into the same port is identified
     within the (short) re-identify period and streams; the 2.0 arm only ever got IDENTIFY."""
-    assert ArmLink("/dev/null", PointPipeline()).incompatible_backoff_s <= 1.0
+    assert ArmLink("/dev/null", PointPipeline()).reconnect.incompatible_s <= 1.0
     old = EmulatedArm(seed=13, protocol_version=(2, 0))
     r = rig(old, start=False, link_path=tmp_path / "arm")
     r.start(wait=False)
