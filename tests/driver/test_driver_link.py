@@ -97,6 +97,9 @@ def test_a_trigger_uses_the_latched_counts_not_the_next_sample(rig) -> None:
     wait_for(lambda: len(r.triggers()) == 6, 5.0, "six triggers announced")
     assert [e.event_id for e in r.stored] == [eid for eid, _ in fired]
     assert [e.event_id for e in r.triggers()] == [eid for eid, _ in fired]
+    # A trigger is announced as soon as it is read; the sample after the last one may come later.
+    last = r.stored[-1].point.device_time_us
+    wait_for(lambda: r.columns("device_time_us")[0][-1] > last, 5.0, "a sample after the last")
     live_t, live_counts = r.columns("device_time_us", "counts")
     for event, (_, instant) in zip(r.stored, fired, strict=True):
         point = event.point
