@@ -357,9 +357,7 @@ class ArmLink:
                 self._incompatible = protocol.identity.protocol_major != PROTOCOL_MAJOR
             stopping = self._stop.is_set() and self.transport.is_open
             try:  # written, not waited for: the port closes now
-                for effect in protocol.close(stop_stream=stopping):
-                    if isinstance(effect, Write):
-                        self.transport.write(effect.data)
+                self._apply(protocol.close(stop_stream=stopping))
             except LinkError as exc:
                 log.warning("could not stop the arm's stream: %s", exc)
             with self._totals_lock:

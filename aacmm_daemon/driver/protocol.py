@@ -156,8 +156,10 @@ class HostProtocol:
         return self._flush()
 
     def close(self, *, stop_stream: bool = False) -> list[Effect]:
-        """The connection ends now (``stop_stream``: the daemon stops; tell the arm, once)."""
+        """The connection ends now (``stop_stream``: the daemon stops; tell the arm, once).
+        What was read and held for pacing is decoded first: those samples are the arm's."""
         identity = self.identity
+        self.stream.flush()
         self.phase = Phase.ENDED
         self.commands.cancel_all()
         if stop_stream and identity is not None and identity.protocol_major == PROTOCOL_MAJOR:

@@ -126,6 +126,11 @@ class StreamKeeper:
         records = records_from_frames(samples) if samples else _NO_SAMPLES
         self._dispatch(Batch(records, others), received_at)
 
+    def flush(self) -> None:
+        """Decode what is held now: the connection ends, and nothing more will join it."""
+        if self._held:
+            self._decode(self._last_data_at)
+
     def expiry(self) -> float:
         """When held reads are due, or a partial frame turns to garbage (SPEC section 6)."""
         if not self.decoder.pending:

@@ -289,6 +289,17 @@ def test_paced_reads_are_decoded_together_and_none_is_lost() -> None:
     )
 
 
+def test_reads_held_when_the_connection_ends_are_published_not_dropped() -> None:
+    host = streaming(pace_s=0.002)
+    host.advance(0.02, sample_hz=1000)
+    host.feed(host.arm.sample(host.now))  # held: the next decode is due in 2 ms
+    assert host.protocol.stream.holding
+    host.apply(host.protocol.close())
+    times = np.concatenate([e.batch.device_time_us for e in host.of(PointsReady)])
+    assert times[-1] == round(host.arm.ticks(host.now) * 1e6 / host.arm.clock_hz)
+    assert not host.protocol.stream.holding
+
+
 def test_pacing_never_holds_the_answer_to_a_command() -> None:
     host = streaming(pace_s=0.002)
     host.advance(1.0, sample_hz=1000)  # clock queries every 50 ms meanwhile
