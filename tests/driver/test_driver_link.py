@@ -307,10 +307,11 @@ def test_events_gone_from_the_arms_ring_are_counted_lost(
     with caplog.at_level(logging.ERROR, logger="aacmm_daemon.driver"):
         # A restarted daemon whose store already holds event 1 of this boot.
         r = rig(arm, delivered_events={(arm.serial, arm.boot_id): 1})
-        wait_for(lambda: r.link.stats().triggers_lost == 3, 5.0, "events 2-4 counted lost")
+        # Counted, then logged, on the reader thread: wait for the log line, not the count.
+        wait_for(lambda: "never received" in caplog.text, 5.0, "events 2-4 reported lost")
         wait_for(lambda: len(r.stored) == 2, 5.0, "the held events delivered")
     assert sorted(e.event_id for e in r.stored) == [5, 6]
-    assert "never received" in caplog.text and "2, 3, 4" in caplog.text
+    assert "2, 3, 4" in caplog.text and r.link.stats().triggers_lost == 3
     assert r.link.stats().triggers_delivered == 2
 
 
