@@ -104,34 +104,45 @@ class CalibrationService:
         candidate = result.parameters.with_extras(
             name=f"calibration of session {sessions}", nominal_parameter_set_id=nominal_id
         )
-        record = self._parameters.add(
-            candidate,
-            source="calibration",
-            notes=f"identified from session {sessions} starting from set {nominal_id}",
+        body = result.to_dict()
+        _label_points(body, fit)
+        artefacts = fit.artefacts + ([] if validation is None else validation.artefacts)
+        checked = (
+            {}
+            if validation is None
+            else {"validation_observations": [c.to_dict() for c in validation.contributions]}
         )
-        report = {
-            **result.to_dict(),
-            "nominal_parameter_set_id": nominal_id,
-            "observations": [c.to_dict() for c in fit.contributions],
-            **traceability(
-                operator=operator,
-                sessions=fit.artefacts + ([] if validation is None else validation.artefacts),
-                parameter_sets={"nominal": nominal_id, "identified": record.id},
-            ),
-        }
-        _label_points(report, fit)
-        if validation is not None:
-            report["validation_observations"] = [c.to_dict() for c in validation.contributions]
-        return self._store.add_calibration(report, fit_ids, check_ids, record.id)
+
+        def report(parameter_set_id: int) -> dict[str, Any]:
+            """The report naming the set it produced (the store calls it with the new id)."""
+            return {
+                **body,
+                "nominal_parameter_set_id": nominal_id,
+                "observations": [c.to_dict() for c in fit.contributions],
+                **traceability(
+                    operator=operator,
+                    sessions=artefacts,
+                    parameter_sets={"nominal": nominal_id, "identified": parameter_set_id},
+                ),
+                **checked,
+            }
+
+        return self._parameters.add_calibrated(
+            candidate,
+            f"identified from session {sessions} starting from set {nominal_id}",
+            report,
+            fit_ids,
+            check_ids,
+        )
 
     def guide(
         self, session_id: int, *, count: int = 10, uncertainty_mm: float = 0.005
     ) -> dict[str, Any]:
         """The next poses to capture in a session (kinematics.guidance), for the active set."""
-        session = self._store.session(session_id)
-        points = self._store.calibration_points(session_id)
-        if session is None or points is None:
+        found = self._store.calibration_session(session_id)
+        if found is None:
             raise NotFoundError(f"session {session_id} does not exist")
+        _, points = found
         parameter_set_id, active = self._parameters.active()
         with _BLAS.limit(limits=1):
             found = suggest_poses(active, points.q_deg, count=count, uncertainty_mm=uncertainty_mm)

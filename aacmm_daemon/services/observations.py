@@ -14,6 +14,7 @@ distance error of the reference calibration.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -86,7 +87,7 @@ class ObservationData:
     @property
     def plain_references(self) -> bool:
         """Reference points alone, none with temperatures: `identify` takes (q, reference)."""
-        warm = any(t is not None for group in self.reference_temperatures for t in group)
+        warm = any(group.count(None) < len(group) for group in self.reference_temperatures)
         return self.reference_only and not warm
 
     def references(self) -> tuple[np.ndarray, np.ndarray]:
@@ -213,9 +214,13 @@ def add_session(
         data.reference_q_deg.append(q)
         data.reference_mm.append(reference)
         data.reference_uncertainty_mm.append(stated)
-        referenced = tuple(i for i, r in zip(points.ids, points.referenced, strict=True) if r)
+        mask = points.referenced.tolist()
+        referenced = tuple(itertools.compress(points.ids, mask))
+        readings = points.temperatures_c
         data.reference_temperatures.append(
-            [_valid(t) for t, r in zip(points.temperatures_c, points.referenced, strict=True) if r]
+            [None] * len(referenced)
+            if readings.count(None) == len(readings)
+            else [_valid(t) for t in itertools.compress(readings, mask)]
         )
         data.contributions.append(
             Contribution(session.id, kind, "reference_points", name, referenced)
@@ -259,10 +264,10 @@ def add_session(
 def collect(store: Store, session_ids: Sequence[int], parameters: ParameterSet) -> ObservationData:
     data = ObservationData()
     for session_id in session_ids:
-        session = store.session(session_id)
-        points = store.calibration_points(session_id)
-        if session is None or points is None:
+        found = store.calibration_session(session_id)
+        if found is None:
             raise NotFoundError(f"session {session_id} does not exist")
+        session, points = found
         add_session(data, session, points, parameters)
         data.artefacts.append(artefact_entry(session.id, session.kind, session.artefact))
     return data

@@ -9,14 +9,14 @@ never disagree about which set computed a point.
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from aacmm_daemon.kinematics import ParameterSet, ParameterSetError
 from aacmm_daemon.services.errors import InvalidInputError, NotFoundError
-from aacmm_daemon.store import ParameterRecord, Store
+from aacmm_daemon.store import CalibrationRecord, ParameterRecord, Store
 
 if TYPE_CHECKING:
     from aacmm_daemon.driver import CompensationModel
@@ -95,6 +95,21 @@ class ParameterService:
         record = self._store.add_parameter_set(parameters.to_dict(), source=source, notes=notes)
         self._parsed[record.id] = parameters
         return record
+
+    def add_calibrated(
+        self,
+        parameters: ParameterSet,
+        notes: str,
+        report: Callable[[int], Mapping[str, Any]],
+        session_ids: Sequence[int],
+        validation_session_ids: Sequence[int],
+    ) -> CalibrationRecord:
+        """Add a calibration's set with its report (`report(set id)`) in one durable commit."""
+        record, calibration = self._store.add_calibration_with_set(
+            parameters.to_dict(), notes, report, session_ids, validation_session_ids
+        )
+        self._parsed[record.id] = parameters
+        return calibration
 
     def activate(
         self, parameter_set_id: int, guard: ActivationGuard | None = None

@@ -6,13 +6,15 @@ captured points behind it.
 
 from __future__ import annotations
 
+import dataclasses
 import sqlite3
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 from aacmm_daemon.store.errors import MissingRecordError
-from aacmm_daemon.store.parameter_sets import require_parameter_set
-from aacmm_daemon.store.records import CalibrationRecord, VerificationRecord
-from aacmm_daemon.store.values import load_json
+from aacmm_daemon.store.parameter_sets import add_parameter_set, require_parameter_set
+from aacmm_daemon.store.records import CalibrationRecord, ParameterRecord, VerificationRecord
+from aacmm_daemon.store.values import dump_json, load_json, mapping
 
 Clock = Callable[[], float]
 
@@ -23,20 +25,18 @@ def _require_sessions(conn: sqlite3.Connection, session_ids: Sequence[int]) -> N
             raise MissingRecordError(f"session {session_id} does not exist")
 
 
-def add_calibration(
+def _insert_calibration(
     conn: sqlite3.Connection,
-    clock: Clock,
+    created: float,
     report: str,
     session_ids: Sequence[int],
     validation_session_ids: Sequence[int],
     parameter_set_id: int | None,
-) -> CalibrationRecord:
-    """The parameter set it produced is linked back if that set names no calibration yet."""
-    _require_sessions(conn, [*session_ids, *validation_session_ids])
-    require_parameter_set(conn, parameter_set_id)
+) -> int:
+    """The new calibration's id; the set it produced is linked back if it names no calibration."""
     cursor = conn.execute(
         "INSERT INTO calibrations (report, created, parameter_set_id) VALUES (?, ?, ?)",
-        (report, clock(), parameter_set_id),
+        (report, created, parameter_set_id),
     )
     calibration_id = int(cursor.lastrowid or 0)
     conn.executemany(
@@ -53,7 +53,61 @@ def add_calibration(
             "UPDATE parameter_sets SET calibration_id = ? WHERE id = ? AND calibration_id IS NULL",
             (calibration_id, parameter_set_id),
         )
+    return calibration_id
+
+
+def add_calibration(
+    conn: sqlite3.Connection,
+    clock: Clock,
+    report: str,
+    session_ids: Sequence[int],
+    validation_session_ids: Sequence[int],
+    parameter_set_id: int | None,
+) -> CalibrationRecord:
+    """The parameter set it produced is linked back if that set names no calibration yet."""
+    _require_sessions(conn, [*session_ids, *validation_session_ids])
+    require_parameter_set(conn, parameter_set_id)
+    calibration_id = _insert_calibration(
+        conn, clock(), report, session_ids, validation_session_ids, parameter_set_id
+    )
     return get_calibration(conn, calibration_id)  # type: ignore[return-value]
+
+
+def add_calibration_with_set(
+    conn: sqlite3.Connection,
+    clock: Clock,
+    parameters: str,
+    notes: str,
+    report: Callable[[int], Mapping[str, Any]],
+    session_ids: Sequence[int],
+    validation_session_ids: Sequence[int],
+) -> tuple[ParameterRecord, CalibrationRecord]:
+    """A calibration's new set and its report (`report(set id)`), linked both ways.
+
+    The calibration is returned as written, not read back: its report is the document given,
+    a 2,000-point report is 400 kB that parsing again would cost 4 ms.
+    """
+    _require_sessions(conn, [*session_ids, *validation_session_ids])
+    produced = add_parameter_set(conn, clock, parameters, "calibration", notes, None)
+    document = mapping("report", report(produced.id))
+    created = clock()
+    calibration_id = _insert_calibration(
+        conn,
+        created,
+        dump_json("report", document, report=True),
+        session_ids,
+        validation_session_ids,
+        produced.id,
+    )
+    calibration = CalibrationRecord(
+        id=calibration_id,
+        report=document,
+        created=created,
+        parameter_set_id=produced.id,
+        session_ids=tuple(session_ids),
+        validation_session_ids=tuple(validation_session_ids),
+    )
+    return dataclasses.replace(produced, calibration_id=calibration_id), calibration
 
 
 def _calibration(conn: sqlite3.Connection, row: sqlite3.Row) -> CalibrationRecord:

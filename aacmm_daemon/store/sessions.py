@@ -229,10 +229,15 @@ def _numbers(concatenated: str, width: int, count: int) -> np.ndarray:
     return np.fromiter(flat, dtype=float, count=len(flat)).reshape(count, width)
 
 
-def calibration_points(conn: sqlite3.Connection, session_id: int) -> CalibrationPoints | None:
+def calibration_session(
+    conn: sqlite3.Connection, session_id: int
+) -> tuple[Session, CalibrationPoints] | None:
+    session = get_session(conn, session_id)
+    return None if session is None else (session, _calibration_points(conn, session_id))
+
+
+def _calibration_points(conn: sqlite3.Connection, session_id: int) -> CalibrationPoints:
     """Only what a calibration reads of a session's points, in capture order."""
-    if conn.execute("SELECT 1 FROM sessions WHERE id = ?", (session_id,)).fetchone() is None:
-        return None
     count, ids, q, references, referenced, warm, temperatures = conn.execute(
         _CALIBRATION_COLUMNS, (session_id,)
     ).fetchone()

@@ -3,8 +3,10 @@
 Every method blocks until the owner thread has answered, and every write method returns
 only after its transaction has committed with `synchronous=FULL`: a point whose `add_point`
 returned survives a crash of the process. Arguments are checked here, in the caller's
-thread, so the queue only ever carries well-formed work. From asyncio code, call the methods
-through a thread (FastAPI runs plain `def` routes in its pool already).
+thread, so the queue only ever carries well-formed work (a calibration's report, which names
+the parameter set its transaction adds, is checked in that transaction). From asyncio code,
+call the methods through a thread (FastAPI runs plain `def` routes in its pool already).
+Parameter sets, calibrations and verifications are `History`'s methods (store/history.py).
 """
 
 from __future__ import annotations
@@ -16,29 +18,26 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from aacmm_daemon.store import boots, parameter_sets, probes, results, sessions, values
+from aacmm_daemon.store import boots, probes, sessions, values
 from aacmm_daemon.store.boots import BootKey, BootRecord
 from aacmm_daemon.store.database import Database
 from aacmm_daemon.store.errors import InvalidRecordError
 from aacmm_daemon.store.health import APPLICATION_ID
+from aacmm_daemon.store.history import History
 from aacmm_daemon.store.migrations import MIGRATIONS
 from aacmm_daemon.store.records import (
-    Activation,
     CalibrationPoints,
-    CalibrationRecord,
-    ParameterRecord,
     PointRecord,
     Probe,
     Session,
     StoredPoint,
-    VerificationRecord,
 )
 
 MAX_ARTEFACT_BYTES = 16 * 1024
 """An artefact is a few dimensions in mm; every session list carries it, so it stays small."""
 
 
-class Store:
+class Store(History):
     """SQLite persistence owned by one thread; see the module docstring for the guarantees."""
 
     def __init__(
@@ -148,7 +147,7 @@ class Store:
 
     def sessions(self, after: int = 0, limit: int | None = None) -> list[Session]:
         """Sessions with an id above `after`, oldest first; at most `limit` (None: all)."""
-        return self._db.read(sessions.list_sessions, *_page(after, limit))
+        return self._db.read(sessions.list_sessions, *values.page(after, limit))
 
     def session(self, session_id: int) -> Session | None:
         return self._db.read(sessions.get_session, values.integer("session_id", session_id))
@@ -189,13 +188,15 @@ class Store:
         """The session's points in capture order (ids above `after`, at most `limit`), or None
         if there is no such session."""
         return self._db.read(
-            sessions.list_points, values.integer("session_id", session_id), *_page(after, limit)
+            sessions.list_points,
+            values.integer("session_id", session_id),
+            *values.page(after, limit),
         )
 
-    def calibration_points(self, session_id: int) -> CalibrationPoints | None:
-        """The session's point ids, joint angles and references as arrays (one light query),
-        or None if there is no such session."""
-        return self._db.read(sessions.calibration_points, values.integer("session_id", session_id))
+    def calibration_session(self, session_id: int) -> tuple[Session, CalibrationPoints] | None:
+        """The session and its points as a calibration reads them (ids, joint angles and
+        references as arrays, from one light query), or None if there is no such session."""
+        return self._db.read(sessions.calibration_session, values.integer("session_id", session_id))
 
     def delivered_events(self) -> dict[BootKey, int]:
         """The highest stored probe-event id per arm boot (serial, boot_id), so a restarted
@@ -262,100 +263,6 @@ class Store:
             values.optional_text("note", note),
         )
 
-    # Parameter sets
-
-    def add_parameter_set(
-        self,
-        parameters: Mapping[str, Any],
-        source: str,
-        notes: str = "",
-        calibration_id: int | None = None,
-    ) -> ParameterRecord:
-        """Add a new (inactive) version; `parameters` is the parameter-set JSON object."""
-        return self._db.write(
-            parameter_sets.add_parameter_set,
-            self._clock,
-            values.dump_json("parameters", values.mapping("parameters", parameters)),
-            values.text("source", source),
-            values.text("notes", notes, empty=True),
-            values.optional_integer("calibration_id", calibration_id),
-        )
-
-    def parameter_sets(self, after: int = 0, limit: int | None = None) -> list[ParameterRecord]:
-        return self._db.read(parameter_sets.list_parameter_sets, *_page(after, limit))
-
-    def parameter_set(self, parameter_set_id: int) -> ParameterRecord | None:
-        return self._db.read(
-            parameter_sets.get_parameter_set, values.integer("parameter_set_id", parameter_set_id)
-        )
-
-    def activate_parameter_set(self, parameter_set_id: int) -> ParameterRecord | None:
-        """Make this set the only active one and log it; None if there is no such set."""
-        return self._db.write(
-            parameter_sets.activate,
-            self._clock,
-            values.integer("parameter_set_id", parameter_set_id),
-        )
-
-    def active_parameter_set(self) -> ParameterRecord | None:
-        return self._db.read(parameter_sets.active_parameter_set)
-
-    def activations(self) -> list[Activation]:
-        """Every activation, oldest first."""
-        return self._db.read(parameter_sets.list_activations)
-
-    # Calibrations and verifications
-
-    def add_calibration(
-        self,
-        report: Mapping[str, Any],
-        session_ids: Sequence[int],
-        validation_session_ids: Sequence[int],
-        parameter_set_id: int | None,
-    ) -> CalibrationRecord:
-        return self._db.write(
-            results.add_calibration,
-            self._clock,
-            values.dump_json("report", values.mapping("report", report), report=True),
-            values.integers("session_ids", session_ids),
-            values.integers("validation_session_ids", validation_session_ids),
-            values.optional_integer("parameter_set_id", parameter_set_id),
-        )
-
-    def calibration(self, calibration_id: int) -> CalibrationRecord | None:
-        return self._db.read(
-            results.get_calibration, values.integer("calibration_id", calibration_id)
-        )
-
-    def calibrations(self, after: int = 0, limit: int | None = None) -> list[CalibrationRecord]:
-        return self._db.read(results.list_calibrations, *_page(after, limit))
-
-    def add_verification(
-        self,
-        session_id: int,
-        parameter_set_id: int | None,
-        kind: str,
-        result: Mapping[str, Any],
-    ) -> VerificationRecord:
-        return self._db.write(
-            results.add_verification,
-            self._clock,
-            values.integer("session_id", session_id),
-            values.optional_integer("parameter_set_id", parameter_set_id),
-            values.text("kind", kind),
-            values.dump_json("result", values.mapping("result", result), report=True),
-        )
-
-    def verifications(self, session_id: int | None = None) -> list[VerificationRecord]:
-        return self._db.read(
-            results.list_verifications, values.optional_integer("session_id", session_id)
-        )
-
-    def verification(self, verification_id: int) -> VerificationRecord | None:
-        return self._db.read(
-            results.get_verification, values.integer("verification_id", verification_id)
-        )
-
     # Probes
 
     def add_probe(
@@ -381,7 +288,7 @@ class Store:
     def probes(self, after: str = "", limit: int | None = None) -> list[Probe]:
         """Probes named after `after`, by name; at most `limit` (None: all)."""
         return self._db.read(
-            probes.list_probes, values.text("after", after, empty=True), _limit(limit)
+            probes.list_probes, values.text("after", after, empty=True), values.limit(limit)
         )
 
     def probe(self, name: str) -> Probe | None:
@@ -393,17 +300,3 @@ class Store:
 
     def active_probe(self) -> Probe | None:
         return self._db.read(probes.active_probe)
-
-
-def _limit(limit: int | None) -> int:
-    if limit is None:
-        return -1
-    checked = values.integer("limit", limit)
-    if checked < 0:
-        raise InvalidRecordError(f"limit must not be negative, got {checked}")
-    return checked
-
-
-def _page(after: int, limit: int | None) -> tuple[int, int]:
-    """SQL arguments of a page: ids above `after`, at most `limit` rows (-1: no limit)."""
-    return values.integer("after", after), _limit(limit)

@@ -113,3 +113,18 @@ def dump_json(name: str, value: Any, *, report: bool = False) -> str:
 def load_json(value: str | None) -> Any:
     """The stored document (pydantic's parser: three times faster than `json` on reports)."""
     return None if value is None else pydantic_core.from_json(value)
+
+
+def limit(value: int | None) -> int:
+    """A page's row limit for SQL (None: no limit, which SQLite spells -1)."""
+    if value is None:
+        return -1
+    checked = integer("limit", value)
+    if checked < 0:
+        raise InvalidRecordError(f"limit must not be negative, got {checked}")
+    return checked
+
+
+def page(after: int, limit_rows: int | None) -> tuple[int, int]:
+    """SQL arguments of a page: ids above `after`, at most `limit_rows` rows (-1: no limit)."""
+    return integer("after", after), limit(limit_rows)

@@ -252,12 +252,14 @@ def test_calibration_points_are_the_stored_angles_and_references_as_arrays(
             make_record(seq=2, q_deg=[-1.0, 0.0, 0.125, 90.0, -90.0, 180.0]),
         ],
     )
-    points = store.calibration_points(session.id)
-    assert points is not None and points.ids == tuple(p.id for p in stored) and len(points) == 2
+    found = store.calibration_session(session.id)
+    assert found is not None and found[0] == store.session(session.id)
+    points = found[1]
+    assert points.ids == tuple(p.id for p in stored) and len(points) == 2
     assert points.q_deg.tolist() == [list(p.q_deg) for p in stored]
     assert points.referenced.tolist() == [True, False]
     assert points.reference_mm[0].tolist() == [1.5, 2.5, 3.5]
     assert np.isnan(points.reference_mm[1]).all()
     empty = store.create_session("none")
-    assert store.calibration_points(empty.id).q_deg.shape == (0, 6)
-    assert store.calibration_points(10**6) is None
+    assert store.calibration_session(empty.id)[1].q_deg.shape == (0, 6)
+    assert store.calibration_session(10**6) is None
