@@ -94,9 +94,10 @@ class History:
         transaction, linked both ways: one durable commit, and never a set without its report.
 
         `report(parameter_set_id)` gives the report, which names the new set: it is called on
-        the writer thread, inside the transaction that allotted the id. The returned
-        calibration holds that document itself; it is JSON (dicts, lists, str, int, float,
-        bool, None), so it reads back equal.
+        the writer thread, inside the transaction that allotted the id, and checked there.
+        The returned calibration holds that document itself, not a parse of what was written,
+        unless something in it had to be converted (arrays): so give JSON types (dict with
+        str keys, list, str, int, float, bool, None) and it equals what a read gives.
         """
         return self._db.write(
             results.add_calibration_with_set,

@@ -14,7 +14,7 @@ from typing import Any
 from aacmm_daemon.store.errors import MissingRecordError
 from aacmm_daemon.store.parameter_sets import add_parameter_set, require_parameter_set
 from aacmm_daemon.store.records import CalibrationRecord, ParameterRecord, VerificationRecord
-from aacmm_daemon.store.values import dump_json, load_json, mapping
+from aacmm_daemon.store.values import dump_report, load_json, mapping
 
 Clock = Callable[[], float]
 
@@ -84,24 +84,20 @@ def add_calibration_with_set(
 ) -> tuple[ParameterRecord, CalibrationRecord]:
     """A calibration's new set and its report (`report(set id)`), linked both ways.
 
-    The calibration is returned as written, not read back: its report is the document given,
-    a 2,000-point report is 400 kB that parsing again would cost 4 ms.
+    The calibration is returned as written, not read back: its report is the document given
+    when that is what reads back (a 2,000-point report is 400 kB, 4 ms to parse again).
     """
     _require_sessions(conn, [*session_ids, *validation_session_ids])
     produced = add_parameter_set(conn, clock, parameters, "calibration", notes, None)
     document = mapping("report", report(produced.id))
+    text, as_given = dump_report("report", document)
     created = clock()
     calibration_id = _insert_calibration(
-        conn,
-        created,
-        dump_json("report", document, report=True),
-        session_ids,
-        validation_session_ids,
-        produced.id,
+        conn, created, text, session_ids, validation_session_ids, produced.id
     )
     calibration = CalibrationRecord(
         id=calibration_id,
-        report=document,
+        report=document if as_given else load_json(text),
         created=created,
         parameter_set_id=produced.id,
         session_ids=tuple(session_ids),

@@ -97,13 +97,28 @@ def dump_json(name: str, value: Any, *, report: bool = False) -> str:
     or non-string keys that `json` refuses; anything in it that is not strict JSON (NaN,
     Infinity) or that it cannot write goes through `json`, for its exact error.
     """
-    if report:
-        try:
-            text = pydantic_core.to_json(value, fallback=_array_to_list)
-            if b"NaN" not in text and b"Infinity" not in text:
-                return text.decode()
-        except pydantic_core.PydanticSerializationError:
-            pass
+    return dump_report(name, value)[0] if report else _strict(name, value)
+
+
+def dump_report(name: str, value: Any) -> tuple[str, bool]:
+    """A report's JSON text (as `dump_json`), and whether it was written without converting
+    anything (no array, no detour through `json`): then `value` itself is what reads back."""
+    converted: list[type] = []
+
+    def fallback(item: Any) -> Any:
+        converted.append(type(item))
+        return _array_to_list(item)
+
+    try:
+        text = pydantic_core.to_json(value, fallback=fallback)
+        if b"NaN" not in text and b"Infinity" not in text:
+            return text.decode(), not converted
+    except pydantic_core.PydanticSerializationError:
+        pass
+    return _strict(name, value), False
+
+
+def _strict(name: str, value: Any) -> str:
     try:
         return json.dumps(value, allow_nan=False, default=_array_to_list, separators=(",", ":"))
     except (TypeError, ValueError) as exc:
