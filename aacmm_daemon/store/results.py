@@ -28,14 +28,18 @@ def _require_sessions(conn: sqlite3.Connection, session_ids: Sequence[int]) -> N
 def _insert_calibration(
     conn: sqlite3.Connection,
     created: float,
-    report: str,
+    report: str | bytes,
     session_ids: Sequence[int],
     validation_session_ids: Sequence[int],
     parameter_set_id: int | None,
 ) -> int:
-    """The new calibration's id; the set it produced is linked back if it names no calibration."""
+    """The new calibration's id; the set it produced is linked back if it names no calibration.
+
+    A report given as UTF-8 bytes is stored as TEXT all the same (the database is UTF-8).
+    """
     cursor = conn.execute(
-        "INSERT INTO calibrations (report, created, parameter_set_id) VALUES (?, ?, ?)",
+        """INSERT INTO calibrations (report, created, parameter_set_id)
+           VALUES (CAST(? AS TEXT), ?, ?)""",
         (report, created, parameter_set_id),
     )
     calibration_id = int(cursor.lastrowid or 0)

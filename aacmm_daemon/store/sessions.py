@@ -8,7 +8,6 @@ returns the point already stored, even when the session has been closed since.
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import sqlite3
 from collections.abc import Callable, Sequence
 
@@ -212,13 +211,12 @@ def list_points(
 
 _CALIBRATION_COLUMNS = """SELECT count(*), group_concat(id), group_concat(q_deg),
         group_concat(coalesce(reference_mm, '[NaN,NaN,NaN]')),
-        group_concat(reference_mm IS NOT NULL),
-        count(temperatures_c), group_concat(coalesce(temperatures_c, 'null'))
-    FROM (SELECT id, q_deg, reference_mm, temperatures_c FROM points
-          WHERE session_id = ? ORDER BY id)"""
-"""A session's points as one row of concatenated JSON arrays: one query and one parse per
-column instead of Python objects per point (a 2,000-point session: 4 ms, not 14). SQLite
-aggregates the rows in the order of the subquery, every column in the same pass."""
+        group_concat(iif(temperatures_c IS NULL, NULL, id)), group_concat(temperatures_c)
+    FROM points WHERE session_id = ?"""
+"""A session's points as one row of JSON arrays joined by commas: one query and one parse per
+column instead of Python objects per point (a 2,000-point session: 3 ms, not 14). Every column
+is aggregated in the same pass, so in the same order (the index's: by id, which is checked);
+temperatures (group_concat skips NULLs) come with the ids of the points that have them."""
 
 
 def _numbers(concatenated: str, width: int, count: int) -> np.ndarray:
@@ -238,29 +236,30 @@ def calibration_session(
 
 def _calibration_points(conn: sqlite3.Connection, session_id: int) -> CalibrationPoints:
     """Only what a calibration reads of a session's points, in capture order."""
-    count, ids, q, references, referenced, warm, temperatures = conn.execute(
+    count, ids, q, references, warm_ids, warm = conn.execute(
         _CALIBRATION_COLUMNS, (session_id,)
     ).fetchone()
     if count == 0:
         return CalibrationPoints((), np.empty((0, 6)), np.empty((0, 3)), np.empty(0, dtype=bool))
     point_ids: list[int] = load_json(f"[{ids}]")
-    readings = (
-        (None,) * count
-        if warm == 0
-        else tuple(None if t is None else tuple(t) for t in load_json(f"[{temperatures}]"))
+    readings: dict[int, list[float | None]] = (
+        {}
+        if warm_ids is None
+        else dict(zip(load_json(f"[{warm_ids}]"), load_json(f"[{warm}]"), strict=True))
     )
+    reference_mm = _numbers(references, 3, count)
     points = CalibrationPoints(
         ids=tuple(point_ids),
         q_deg=_numbers(q, 6, count),
-        reference_mm=_numbers(references, 3, count),
-        referenced=np.array(load_json(f"[{referenced}]"), dtype=bool),
-        temperatures_c=readings,
+        reference_mm=reference_mm,
+        referenced=~np.isnan(reference_mm).any(axis=1),
+        temperatures_c=(
+            tuple(None if (t := readings.get(i)) is None else tuple(t) for i in point_ids)
+            if readings
+            else (None,) * count
+        ),
     )
-    return points if _ascending(point_ids) else _sorted(points)
-
-
-def _ascending(ids: list[int]) -> bool:
-    return all(a < b for a, b in itertools.pairwise(ids))
+    return points if point_ids == sorted(point_ids) else _sorted(points)
 
 
 def _sorted(points: CalibrationPoints) -> CalibrationPoints:

@@ -97,12 +97,13 @@ def dump_json(name: str, value: Any, *, report: bool = False) -> str:
     or non-string keys that `json` refuses; anything in it that is not strict JSON (NaN,
     Infinity) or that it cannot write goes through `json`, for its exact error.
     """
-    return dump_report(name, value)[0] if report else _strict(name, value)
+    return dump_report(name, value)[0].decode() if report else _strict(name, value)
 
 
-def dump_report(name: str, value: Any) -> tuple[str, bool]:
-    """A report's JSON text (as `dump_json`), and whether it was written without converting
-    anything (no array, no detour through `json`): then `value` itself is what reads back."""
+def dump_report(name: str, value: Any) -> tuple[bytes, bool]:
+    """A report's JSON as UTF-8 (as `dump_json` writes it, without making a str of 400 kB
+    that SQLite would encode again), and whether it was written without converting anything
+    (no array, no detour through `json`): then `value` itself is what reads back."""
     converted: list[type] = []
 
     def fallback(item: Any) -> Any:
@@ -112,10 +113,10 @@ def dump_report(name: str, value: Any) -> tuple[str, bool]:
     try:
         text = pydantic_core.to_json(value, fallback=fallback)
         if b"NaN" not in text and b"Infinity" not in text:
-            return text.decode(), not converted
+            return text, not converted
     except pydantic_core.PydanticSerializationError:
         pass
-    return _strict(name, value), False
+    return _strict(name, value).encode(), False
 
 
 def _strict(name: str, value: Any) -> str:
@@ -125,7 +126,7 @@ def _strict(name: str, value: Any) -> str:
         raise InvalidRecordError(f"{name} cannot be stored as JSON: {exc}") from exc
 
 
-def load_json(value: str | None) -> Any:
+def load_json(value: str | bytes | None) -> Any:
     """The stored document (pydantic's parser: three times faster than `json` on reports)."""
     return None if value is None else pydantic_core.from_json(value)
 

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import json
+import sqlite3
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -27,7 +31,9 @@ def _report(parameter_set_id: int) -> dict[str, Any]:
     }
 
 
-def test_the_set_and_its_report_are_one_commit_linked_both_ways(store: Store) -> None:
+def test_the_set_and_its_report_are_one_commit_linked_both_ways(
+    store: Store, db_path: Path
+) -> None:
     fit = store.create_session("fit", kind="reference").id
     validation = store.create_session("validation", kind="reference").id
     commits = store.stats()["commits"]
@@ -41,6 +47,9 @@ def test_the_set_and_its_report_are_one_commit_linked_both_ways(store: Store) ->
     assert calibration.report == _report(produced.id)
     assert calibration.parameter_set_id == produced.id
     assert (calibration.session_ids, calibration.validation_session_ids) == ((fit,), (validation,))
+    with contextlib.closing(sqlite3.connect(db_path)) as conn:
+        stored = conn.execute("SELECT typeof(report), report FROM calibrations").fetchone()
+    assert stored[0] == "text" and json.loads(stored[1]) == calibration.report
 
 
 def test_a_report_with_arrays_is_returned_as_it_reads_back(store: Store) -> None:
