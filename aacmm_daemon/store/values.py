@@ -112,11 +112,23 @@ def dump_report(name: str, value: Any) -> tuple[bytes, bool]:
 
     try:
         text = pydantic_core.to_json(value, fallback=fallback)
-        if b"NaN" not in text and b"Infinity" not in text:
+        if not _nonfinite(text):
             return text, not converted
     except pydantic_core.PydanticSerializationError:
         pass
     return _strict(name, value).encode(), False
+
+
+def _nonfinite(text: bytes) -> bool:
+    """Whether pydantic wrote a NaN or an Infinity. Found from their first letters, which
+    reports hardly contain (one memchr each, not a substring search of 400 kB: 0.5 ms)."""
+    for token in (b"NaN", b"Infinity"):
+        at = text.find(token[:1])
+        while at >= 0:
+            if text.startswith(token, at):
+                return True
+            at = text.find(token[:1], at + 1)
+    return False
 
 
 def _strict(name: str, value: Any) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import sqlite3
 from pathlib import Path
 from typing import Any
@@ -59,12 +60,18 @@ def test_a_report_with_arrays_is_returned_as_it_reads_back(store: Store) -> None
     )
     assert calibration.report == {"singular_values": [3.0, 1e-9]}
     assert calibration == store.calibration(calibration.id)
+    named = {"name": "NaN or Infinity, in words", "change": [-1.5, 0.0]}
+    _, calibration = store.add_calibration_with_set(NOMINAL, "", lambda _: named, [session], [])
+    assert calibration.report == named
+    assert calibration == store.calibration(calibration.id)
 
 
 def test_nothing_is_stored_when_the_report_or_a_session_is_refused(store: Store) -> None:
     session = store.create_session("fit", kind="reference").id
     with pytest.raises(InvalidRecordError, match="report cannot be stored as JSON"):
         store.add_calibration_with_set(NOMINAL, "", lambda _: {"rank": float("nan")}, [session], [])
+    with pytest.raises(InvalidRecordError, match="report cannot be stored as JSON"):
+        store.add_calibration_with_set(NOMINAL, "", lambda _: {"x": [-math.inf]}, [session], [])
     with pytest.raises(MissingRecordError, match="session 40 does not exist"):
         store.add_calibration_with_set(NOMINAL, "", _report, [session], [40])
 
