@@ -64,8 +64,9 @@ async def calibrate(body: CalibrationRequest, request: Request, context: Context
     reported), and at least one length bar is needed to fix the scale. `observations` says
     what each session contributed.
 
-    Runs in a worker thread (one calibration at a time), so live streaming carries on. The
-    identified set is stored as a new, inactive parameter set (`parameter_set_id`).
+    Runs in a worker thread (one calibration at a time), its response body too, so live
+    streaming carries on. The identified set is stored as a new, inactive parameter set
+    (`parameter_set_id`).
     """
     run = partial(
         context.calibrations.run,
@@ -78,8 +79,8 @@ async def calibrate(body: CalibrationRequest, request: Request, context: Context
         model=body.model,
         temperatures_c=body.temperatures_c,
     )
-    record = await anyio.to_thread.run_sync(run, limiter=request.app.state.calibration_limiter)
-    return report_response(record, 201)
+    limiter = request.app.state.calibration_limiter
+    return await anyio.to_thread.run_sync(lambda: report_response(run(), 201), limiter=limiter)
 
 
 @router.get("", response_model=CalibrationList)
