@@ -211,7 +211,7 @@ def list_points(
 
 _CALIBRATION_COLUMNS = """SELECT count(*), group_concat(id), group_concat(q_deg),
         group_concat(coalesce(reference_mm, '[NaN,NaN,NaN]')),
-        group_concat(iif(temperatures_c IS NULL, NULL, id)), group_concat(temperatures_c)
+        group_concat(CASE WHEN temperatures_c IS NOT NULL THEN id END), group_concat(temperatures_c)
     FROM points WHERE session_id = ?"""
 """A session's points as one row of JSON arrays joined by commas: one query and one parse per
 column instead of Python objects per point (a 2,000-point session: 3 ms, not 14). Every column
