@@ -209,7 +209,7 @@ def list_points(
     return [_point(row) for row in rows]
 
 
-_CALIBRATION_COLUMNS = """SELECT count(*), group_concat(id), group_concat(q_deg),
+_CALIBRATION_QUERY = """SELECT count(*), group_concat(id), group_concat(q_deg),
         group_concat(coalesce(reference_mm, '[NaN,NaN,NaN]')),
         group_concat(CASE WHEN temperatures_c IS NOT NULL THEN id END), group_concat(temperatures_c)
     FROM points WHERE session_id = ?"""
@@ -237,7 +237,7 @@ def calibration_session(
 def _calibration_points(conn: sqlite3.Connection, session_id: int) -> CalibrationPoints:
     """Only what a calibration reads of a session's points, in capture order."""
     count, ids, q, references, warm_ids, warm = conn.execute(
-        _CALIBRATION_COLUMNS, (session_id,)
+        _CALIBRATION_QUERY, (session_id,)
     ).fetchone()
     if count == 0:
         return CalibrationPoints((), np.empty((0, 6)), np.empty((0, 3)), np.empty(0, dtype=bool))
@@ -263,7 +263,7 @@ def _calibration_points(conn: sqlite3.Connection, session_id: int) -> Calibratio
 
 
 def _sorted(points: CalibrationPoints) -> CalibrationPoints:
-    """In id order, should SQLite ever aggregate in another order than its subquery's."""
+    """In id order, should SQLite ever aggregate the rows in another order than its index's."""
     order = sorted(range(len(points)), key=points.ids.__getitem__)
     return CalibrationPoints(
         ids=tuple(points.ids[i] for i in order),

@@ -104,10 +104,11 @@ def dump_report(name: str, value: Any) -> tuple[bytes, bool]:
     """A report's JSON as UTF-8 (as `dump_json` writes it, without making a str of 400 kB
     that SQLite would encode again), and whether it was written without converting anything
     (no array, no detour through `json`): then `value` itself is what reads back."""
-    converted: list[type] = []
+    converted = False
 
     def fallback(item: Any) -> Any:
-        converted.append(type(item))
+        nonlocal converted
+        converted = True
         return _array_to_list(item)
 
     try:
