@@ -200,7 +200,7 @@ def main() -> None:
             print(
                 f"  calibration service at {n} points (what the POST runs): "
                 f"{t_service * 1e3:.1f} ms against identify() {t_alone * 1e3:.1f} ms: "
-                f"{t_service / t_alone:.2f}x"
+                f"{t_service / t_alone:.2f}x ({(t_service - t_alone) * 1e3:.1f} ms around it)"
             )
             model_ms, written_ms = response_bodies(run(), SERVICE_REPEATS)
             print(
