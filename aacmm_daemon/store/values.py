@@ -97,19 +97,63 @@ def dump_json(name: str, value: Any, *, report: bool = False) -> str:
     or non-string keys that `json` refuses; anything in it that is not strict JSON (NaN,
     Infinity) or that it cannot write goes through `json`, for its exact error.
     """
-    if report:
-        try:
-            text = pydantic_core.to_json(value, fallback=_array_to_list)
-            if b"NaN" not in text and b"Infinity" not in text:
-                return text.decode()
-        except pydantic_core.PydanticSerializationError:
-            pass
+    return dump_report(name, value)[0].decode() if report else _strict(name, value)
+
+
+def dump_report(name: str, value: Any) -> tuple[bytes, bool]:
+    """A report's JSON as UTF-8 (as `dump_json` writes it, without making a str of 400 kB
+    that SQLite would encode again), and whether it was written without converting anything
+    (no array, no detour through `json`): then `value` itself is what reads back."""
+    converted = False
+
+    def fallback(item: Any) -> Any:
+        nonlocal converted
+        converted = True
+        return _array_to_list(item)
+
+    try:
+        text = pydantic_core.to_json(value, fallback=fallback)
+        if not _nonfinite(text):
+            return text, not converted
+    except pydantic_core.PydanticSerializationError:
+        pass
+    return _strict(name, value).encode(), False
+
+
+def _nonfinite(text: bytes) -> bool:
+    """Whether pydantic wrote a NaN or an Infinity. Found from their first letters, which
+    reports hardly contain (one memchr each, not a substring search of 400 kB: 0.5 ms)."""
+    for token in (b"NaN", b"Infinity"):
+        at = text.find(token[:1])
+        while at >= 0:
+            if text.startswith(token, at):
+                return True
+            at = text.find(token[:1], at + 1)
+    return False
+
+
+def _strict(name: str, value: Any) -> str:
     try:
         return json.dumps(value, allow_nan=False, default=_array_to_list, separators=(",", ":"))
     except (TypeError, ValueError) as exc:
         raise InvalidRecordError(f"{name} cannot be stored as JSON: {exc}") from exc
 
 
-def load_json(value: str | None) -> Any:
+def load_json(value: str | bytes | None) -> Any:
     """The stored document (pydantic's parser: three times faster than `json` on reports)."""
     return None if value is None else pydantic_core.from_json(value)
+
+
+def limit(value: int | None) -> int:
+    """A page's row limit for SQL (None: no limit, which SQLite spells -1)."""
+    if value is None:
+        return -1
+    checked = integer("limit", value)
+    if checked < 0:
+        raise InvalidRecordError(f"limit must not be negative, got {checked}")
+    return checked
+
+
+def page(after: int, limit_rows: int | None) -> tuple[int, int]:
+    """SQL arguments of a page: ids above `after`, at most `limit_rows` rows (-1: no limit)."""
+    return integer("after", after), limit(limit_rows)
