@@ -75,55 +75,98 @@ def from_internal(base: ParameterSet, vector: np.ndarray) -> ParameterSet:
     )
 
 
-def _cross_into(out: np.ndarray, u: np.ndarray, v: np.ndarray) -> None:
-    """out[k, :, n] = u[k, :, n] x v[k, :, n] for stacks of 3-vectors laid out (K, 3, N)."""
-    np.multiply(u[:, 1], v[:, 2], out=out[:, 0])
-    out[:, 0] -= u[:, 2] * v[:, 1]
-    np.multiply(u[:, 2], v[:, 0], out=out[:, 1])
-    out[:, 1] -= u[:, 0] * v[:, 2]
-    np.multiply(u[:, 0], v[:, 1], out=out[:, 2])
-    out[:, 2] -= u[:, 1] * v[:, 0]
+_CHUNK = 4096
+"""Poses per pass: bounds the scratch (about 0.5 kB a pose) of a large pose set."""
+
+
+def _cross_into(out: np.ndarray, u: np.ndarray, v: np.ndarray, tmp: np.ndarray) -> None:
+    """out[k, :, n] = u[k, :, n] x v[k, :, n] for stacks of 3-vectors laid out (K, 3, N);
+    `tmp` is (K, N) scratch."""
+    for a, b, c in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        np.multiply(u[:, b], v[:, c], out=out[:, a])
+        np.multiply(u[:, c], v[:, b], out=tmp)
+        out[:, a] -= tmp
 
 
 def point_jacobian(vector: np.ndarray, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Probe points (3, N) mm and their Jacobian (27, 3, N): mm per mm and mm per RADIAN.
 
-    `vector` is the 27-vector of `internal_vector`; `q_rad` is (N, 6) in radians.
+    `vector` is the 27-vector of `internal_vector`; `q_rad` is (N, 6) in radians. Every
+    operation writes into preallocated scratch or the result: fresh temporaries of the pose
+    count's size, each page-faulted in anew, cost more than the arithmetic.
     """
     p = np.asarray(vector, dtype=float)
     q = np.asarray(q_rad, dtype=float)
     n = q.shape[0]
-    phi = q.T + p[_THETA:_ALPHA, None]
-    cos, sin = np.cos(phi), np.sin(phi)
-    ca, sa = np.cos(p[_ALPHA:_PROBE]), np.sin(p[_ALPHA:_PROBE])
     jac = np.empty((PARAMETER_COUNT, 3, n))
-    axes = jac[_D:_THETA]  # z_{i-1}: the d_i columns are the joint axes themselves
-    xs = jac[_A:_D]  # x_i: the a_i columns
-    origins_before = np.empty((JOINTS, 3, n))  # o_{i-1}
-    origins = np.empty((JOINTS, 3, n))  # o_i
-    x, y, z = np.zeros((3, n)), np.zeros((3, n)), np.zeros((3, n))
-    x[0], y[1], z[2] = 1.0, 1.0, 1.0
-    origin = np.zeros((3, n))
-    u = np.empty((3, n))
-    for i in range(JOINTS):
-        c, s = cos[i], sin[i]
-        axes[i] = z
-        origins_before[i] = origin
-        x_new = xs[i]
-        np.multiply(x, c, out=x_new)
-        x_new += y * s
-        np.multiply(y, c, out=u)
-        u -= x * s
-        y = u * ca[i] + z * sa[i]
-        z = z * ca[i] - u * sa[i]
-        x = x_new
-        origin = origin + axes[i] * p[_D + i] + x_new * p[_A + i]
-        origins[i] = origin
-    jac[_PROBE], jac[_PROBE + 1], jac[_PROBE + 2] = x, y, z
-    point = origin + x * p[_PROBE] + y * p[_PROBE + 1] + z * p[_PROBE + 2]
-    _cross_into(jac[_THETA:_ALPHA], axes, point - origins_before)
-    _cross_into(jac[_ALPHA:_PROBE], xs, point - origins)
+    point = np.empty((3, n))
+    width = min(n, _CHUNK)
+    scratch = _Scratch(width)
+    for start in range(0, n, _CHUNK):
+        stop = min(start + _CHUNK, n)
+        scratch.fill(p, q[start:stop], jac[:, :, start:stop], point[:, start:stop])
     return point, jac
+
+
+class _Scratch:
+    """The work arrays of one chunk: frame axes, origins, differences and products."""
+
+    def __init__(self, width: int) -> None:
+        self.origins = np.zeros((JOINTS + 1, 3, width))  # o_0 = 0, then o_1 .. o_6
+        self.y, self.z, self.u, self.tmp = np.empty((4, 3, width))
+        self.diff = np.empty((JOINTS, 3, width))
+        self.products = np.empty((JOINTS, width))
+        self.phi = np.empty((JOINTS, width))
+
+    def fill(self, p: np.ndarray, q: np.ndarray, jac: np.ndarray, point: np.ndarray) -> None:
+        """Points and Jacobian columns of the poses `q` (at most the width) into the views."""
+        m = q.shape[0]
+        phi = self.phi[:, :m]
+        np.add(q.T, p[_THETA:_ALPHA, None], out=phi)
+        cos, sin = np.cos(phi), np.sin(phi)
+        ca, sa = np.cos(p[_ALPHA:_PROBE]), np.sin(p[_ALPHA:_PROBE])
+        origins, diff = self.origins[:, :, :m], self.diff[:, :, :m]
+        y, z, u, tmp = self.y[:, :m], self.z[:, :m], self.u[:, :m], self.tmp[:, :m]
+        axes = jac[_D:_THETA]  # z_{i-1}: the d_i columns are the joint axes themselves
+        xs = jac[_A:_D]  # x_i: the a_i columns
+        x = jac[_PROBE]  # the base frame's x axis to start with; overwritten at the end
+        x[...] = 0.0
+        y[...] = 0.0
+        z[...] = 0.0
+        x[0], y[1], z[2] = 1.0, 1.0, 1.0
+        for i in range(JOINTS):
+            c, s = cos[i], sin[i]
+            axes[i] = z
+            x_new = xs[i]
+            np.multiply(x, c, out=x_new)
+            np.multiply(y, s, out=tmp)
+            x_new += tmp
+            np.multiply(y, c, out=u)
+            np.multiply(x, s, out=tmp)
+            u -= tmp
+            np.multiply(u, ca[i], out=y)
+            np.multiply(z, sa[i], out=tmp)
+            y += tmp
+            z *= ca[i]
+            np.multiply(u, sa[i], out=tmp)
+            z -= tmp
+            x = x_new
+            origin = origins[i + 1]
+            np.multiply(axes[i], p[_D + i], out=origin)
+            origin += origins[i]
+            np.multiply(x_new, p[_A + i], out=tmp)
+            origin += tmp
+        jac[_PROBE], jac[_PROBE + 1], jac[_PROBE + 2] = x, y, z
+        np.multiply(x, p[_PROBE], out=point)
+        point += origins[JOINTS]
+        for k, axis in ((1, y), (2, z)):
+            np.multiply(axis, p[_PROBE + k], out=tmp)
+            point += tmp
+        products = self.products[:, :m]
+        np.subtract(point, origins[:JOINTS], out=diff)
+        _cross_into(jac[_THETA:_ALPHA], axes, diff, products)
+        np.subtract(point, origins[1:], out=diff)
+        _cross_into(jac[_ALPHA:_PROBE], xs, diff, products)
 
 
 def probe_jacobian(
