@@ -315,8 +315,9 @@ def identify(
     artefact_names = nuisance_names(blocks)
     start_nuisance = fit_nuisance(blocks, nominal)
     start = [b.linearise(nominal, n) for b, n in zip(blocks, start_nuisance, strict=True)]
+    summed = accumulate(start)
     sensitivity = check_conditioning(
-        _gram(accumulate(start)[1], kept, len(artefact_names), index),
+        _gram(summed.normal, kept, len(artefact_names), index),
         [*artefact_names, *kept],
         generic=False,
         note=_still_joints(all_poses(blocks)),
@@ -327,6 +328,7 @@ def identify(
         nominal,
         [index[n] for n in kept],
         initial=start,
+        summed=summed,
         nuisance=start_nuisance,
         max_iterations=max_iterations,
     )

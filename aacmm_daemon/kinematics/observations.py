@@ -22,6 +22,8 @@ from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
 from aacmm_daemon.kinematics.pose_temperatures import TemperatureGroups
 from aacmm_daemon.kinematics.statistics import residual_statistics
 
+_KEPT = 4
+"""Error sets a block keeps: a fit's start and its last iterates."""
 DUPLICATE_TOLERANCE_DEG = 1e-6
 """Poses whose joints all agree to this (well below one count of a 2^24 encoder) are the same."""
 
@@ -219,19 +221,33 @@ class ReferencePoints:
     def errors(self, parameters: ParameterSet) -> np.ndarray:
         """(N, 3) model point minus reference point, mm: what the arm would read too much.
 
-        The last two results are kept (a report asks for the same two sets several times); a
-        ParameterSet is immutable, so the same object always gives the same errors. Each
+        The last few results are kept, by geometry (a report asks for the errors at the start
+        of a fit and at its end, which the solver's last forward pass already computed). Each
         temperature group is computed with the set expanded to its own temperature."""
-        for known, found in self._recent:
-            if known is parameters:
-                return found
+        found = self._known(parameters)
+        if found is not None:
+            return found
         points = np.empty_like(self.reference_mm)
         for arm, rows in self.temperatures.split(parameters):
-            points[rows] = ForwardModel(arm).points_rad(self.q_rad[rows])
-        found = points - self.reference_mm
-        found.setflags(write=False)
-        self._recent = [(parameters, found), *self._recent[:1]]
-        return found
+            model = ForwardModel(arm)
+            if isinstance(rows, slice):
+                model.points_rad(self.q_rad, out=points)
+            else:
+                points[rows] = model.points_rad(self.q_rad[rows])
+        points -= self.reference_mm
+        self._keep(parameters, points)
+        return points
+
+    def _known(self, parameters: ParameterSet) -> np.ndarray | None:
+        for known, found in self._recent:
+            if known is parameters or known == parameters:
+                return found
+        return None
+
+    def _keep(self, parameters: ParameterSet, errors: np.ndarray) -> None:
+        """Keep these errors (read-only from now on) for a set equal to `parameters`."""
+        errors.setflags(write=False)
+        self._recent = [(parameters, errors), *self._recent[: _KEPT - 1]]
 
     def nuisance_start(self, parameters: ParameterSet) -> np.ndarray:
         return np.zeros(0)
@@ -241,6 +257,8 @@ class ReferencePoints:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         points, jac = self.temperatures.jacobian(parameters, self.q_rad)
         residuals = points.reshape(-1) - self._reference
+        if self._known(parameters) is None:
+            self._keep(parameters, residuals.reshape(3, -1).T)
         arm = jac.reshape(jac.shape[0], -1).T
         return self._weigh(residuals), self._weigh(arm), np.zeros((self.equations, 0))
 

@@ -55,8 +55,14 @@ class TemperatureGroups:
         self._members = np.array([index[s] for s in states], dtype=int)
         self.per_pose = tuple(states)
 
-    def split(self, parameters: ParameterSet) -> Iterator[tuple[ParameterSet, np.ndarray]]:
-        """(the set at a group's temperatures, that group's pose indices) for every group."""
+    def split(
+        self, parameters: ParameterSet
+    ) -> Iterator[tuple[ParameterSet, np.ndarray | slice]]:
+        """(the set at a group's temperatures, that group's poses) for every group; one group
+        is all poses, as a slice (a view, not a copy, of every pose array)."""
+        if len(self.states) == 1:
+            yield at_readings(parameters, self.states[0]), slice(None)
+            return
         for k, state in enumerate(self.states):
             rows = np.flatnonzero(self._members == k)
             yield at_readings(parameters, state), rows

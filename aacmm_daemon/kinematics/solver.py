@@ -65,9 +65,16 @@ class Solution:
     """Each block's J^T J over the 27 geometric columns and its own nuisance columns."""
 
 
-def accumulate(
-    pieces: Sequence[Linearisation],
-) -> tuple[float, np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+class Sums(NamedTuple):
+    """What `accumulate` gives: cost, J^T J, J^T r and each block's own J^T J."""
+
+    cost: float
+    normal: np.ndarray
+    gradient: np.ndarray
+    blocks: tuple[np.ndarray, ...]
+
+
+def accumulate(pieces: Sequence[Linearisation]) -> Sums:
     """Cost, J^T J and J^T r over the arm's columns (27 DH, then the set's error-model terms)
     and every block's nuisance, and each block's own J^T J (one BLAS product per block, no copy
     of the tall Jacobian)."""
@@ -84,7 +91,7 @@ def accumulate(
         gradient[columns] += jac.T @ r
         cost += float(r @ r)
         column += own.shape[1]
-    return cost, normal, gradient, tuple(blocks)
+    return Sums(cost, normal, gradient, tuple(blocks))
 
 
 class _Linearised(NamedTuple):
@@ -150,18 +157,21 @@ class _Problem:
         return held._replace(cost=cost, pieces=pieces)
 
     def linearise(
-        self, step: np.ndarray | None = None, given: Sequence[Linearisation] | None = None
+        self,
+        step: np.ndarray | None = None,
+        given: Sequence[Linearisation] | None = None,
+        sums: Sums | None = None,
     ) -> _Linearised:
         """Cost r^T r, normal matrix J^T J and gradient J^T r over the unknowns.
 
         At the current point, or after `step`; `given` is the blocks' own linearisation at the
-        current point, when the caller already has it.
+        current point, and `sums` its `accumulate`, when the caller already has them.
         """
         parameters, nuisance = self.state(step)
         pieces = given or [
             b.linearise(parameters, n) for b, n in zip(self.blocks, nuisance, strict=True)
         ]
-        cost, normal, gradient, blocks = accumulate(pieces)
+        cost, normal, gradient, blocks = sums if given and sums else accumulate(pieces)
         return _Linearised(
             cost,
             normal[np.ix_(self.columns, self.columns)],
@@ -178,6 +188,7 @@ def solve(
     kept: Sequence[int],
     *,
     initial: Sequence[Linearisation] | None = None,
+    summed: Sums | None = None,
     nuisance: Sequence[np.ndarray] | None = None,
     max_iterations: int = MAX_ITERATIONS,
     step_tolerance: float = STEP_TOLERANCE_MM,
@@ -186,11 +197,12 @@ def solve(
 
     `kept` indexes PARAMETER_NAMES (empty: fit the nuisance alone, the arm held); `nuisance`
     are the blocks' starting nuisance values (default: their `nuisance_start`); `initial` is
-    each block's `linearise` at that start, if the caller already computed it.
+    each block's `linearise` at that start, if the caller already computed it, and `summed`
+    its `accumulate`.
     """
     problem = _Problem(blocks, start, list(kept), nuisance)
     n, rows = problem.unknowns, problem.equations
-    current = problem.linearise(given=initial)
+    current = problem.linearise(given=initial, sums=summed)
     cost, normal, gradient = current.cost, current.normal, current.gradient
     diagonal = np.diag(normal)
     scales = np.where(diagonal > 0.0, np.sqrt(diagonal / rows), 1.0)
