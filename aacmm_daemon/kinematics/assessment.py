@@ -148,10 +148,12 @@ def assess(
     arm = covariance[: len(kept), : len(kept)]
     columns = [column_index(parameters)[n] for n in kept]
     sample = workspace.sample(nominal)
-    predicted = error_figures(point_variances(parameters, columns, arm, sample))
     measured_q = all_poses(blocks)
     stride = max(1, len(measured_q) // MEASURED_SAMPLE)
-    measured = error_figures(point_variances(parameters, columns, arm, measured_q[::stride]))
+    # One Jacobian pass over the workspace sample and the measured poses together.
+    variances = point_variances(parameters, columns, arm, np.vstack([sample, measured_q[::stride]]))
+    predicted = error_figures(variances[: len(sample)])
+    measured = error_figures(variances[len(sample) :])
     leverage = kind_leverages(solution, columns, fit.groups, inverse)
     residuals = np.concatenate([p[0] for p in solution.pieces])
     components = variance_components(

@@ -16,7 +16,7 @@ import numpy as np
 from aacmm_daemon.kinematics.observations import ObservationBlock, State
 from aacmm_daemon.kinematics.parameters import ParameterSet
 from aacmm_daemon.kinematics.solver import Linearisation, solve
-from aacmm_daemon.kinematics.statistics import residual_statistics
+from aacmm_daemon.kinematics.statistics import paired_statistics
 
 
 def stack(pieces: Sequence[Linearisation]) -> tuple[np.ndarray, np.ndarray]:
@@ -60,9 +60,8 @@ def residual_report(
         errors["before"].append(block.point_errors(*was))
         errors["after"].append(block.point_errors(*now))
         sections.update(block.statistics(was, now))
-    report: dict[str, Any] = {
-        when: residual_statistics(np.vstack(found)) for when, found in errors.items()
-    }
+    stacked = [found[0] if len(found) == 1 else np.vstack(found) for found in errors.values()]
+    report: dict[str, Any] = dict(zip(errors, paired_statistics(*stacked), strict=True))
     report["by_kind"] = sections
     return report
 

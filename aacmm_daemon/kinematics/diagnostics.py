@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
-from scipy.stats import chi2
+from scipy.special import chdtr
 
 from aacmm_daemon.kinematics.model_jacobian import model_jacobian
 from aacmm_daemon.kinematics.parameters import ParameterSet, is_angle, is_parameter
@@ -74,8 +74,8 @@ def kind_leverages(
     From each block's own normal matrix (kept by the solver), so no pass over the rows; a
     block with rows of a second kind (a seat block's distances) has that kind's few rows
     multiplied out and subtracted."""
-    names = list(dict.fromkeys(groups.kind))
-    codes = np.array([names.index(k) for k in groups.kind])[groups.rows]
+    names = groups.kinds
+    codes = groups.code[groups.rows]
     sums: dict[str, float] = {}
     start, nuisance_at = 0, len(columns)
     for (_, arm, own), block_normal in zip(solution.pieces, solution.block_normals, strict=True):
@@ -157,12 +157,12 @@ def variance_components(
     `residuals` are the fitted (robust-weighted) rows in units of `unit_mm`; a kind's rows in
     units of its own stated uncertainty are residual / unit.
     """
-    row_kind = np.array(groups.kind)[groups.rows]
-    kinds = list(dict.fromkeys(groups.kind))
-    tested = max(len(kinds), 1)
+    row_code = groups.code[groups.rows]
+    used = row_weights > 0.0
+    tested = max(len(groups.kinds), 1)
     components = []
-    for kind in kinds:
-        mine = (row_kind == kind) & (row_weights > 0.0)
+    for code, kind in enumerate(groups.kinds):
+        mine = (row_code == code) & used
         rows = int(np.count_nonzero(mine))
         redundancy = float(rows - leverage.get(kind, 0.0))
         value = float(np.sum((residuals[mine] / unit_mm) ** 2))
@@ -172,7 +172,7 @@ def variance_components(
                 VarianceComponent(kind, rows, redundancy, value, stated_mm, None, None, None)
             )
             continue
-        below = float(chi2.cdf(value, redundancy))
+        below = float(chdtr(redundancy, value))  # chi2.cdf(value, redundancy), without its checks
         p_value = float(min(1.0, 2.0 * min(below, 1.0 - below)))
         components.append(
             VarianceComponent(

@@ -20,7 +20,7 @@ from aacmm_daemon.kinematics.forward import ForwardModel
 from aacmm_daemon.kinematics.identifiability import generic_poses
 from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
 from aacmm_daemon.kinematics.pose_temperatures import TemperatureGroups
-from aacmm_daemon.kinematics.statistics import residual_statistics
+from aacmm_daemon.kinematics.statistics import paired_statistics
 
 _KEPT = 4
 """Error sets a block keeps: a fit's start and its last iterates."""
@@ -280,8 +280,13 @@ class ReferencePoints:
         return {
             "reference_points": {
                 "poses": self.poses,
-                "before": residual_statistics(self.errors(before[0])),
-                "after": residual_statistics(self.errors(after[0])),
+                **dict(
+                    zip(
+                        ("before", "after"),
+                        paired_statistics(self.errors(before[0]), self.errors(after[0])),
+                        strict=True,
+                    )
+                ),
             }
         }
 

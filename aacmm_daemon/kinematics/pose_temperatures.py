@@ -42,22 +42,20 @@ class TemperatureGroups:
     """The poses of one block grouped by the temperature they were taken at."""
 
     def __init__(self, temperatures: Sequence[object] | None, poses: int, label: str) -> None:
-        if temperatures is None:
-            states: list[State] = [None] * poses
-        else:
-            if len(temperatures) != poses:
-                raise CalibrationError(
-                    f"{label}: {len(temperatures)} temperatures for {poses} poses"
-                )
-            states = [parse_state(t, f"{label}: pose {i + 1}") for i, t in enumerate(temperatures)]
-        self.states: tuple[State, ...] = tuple(dict.fromkeys(states))
+        if temperatures is None:  # all at the set's own state: no loop over the poses
+            self.states: tuple[State, ...] = (None,) if poses else ()
+            self._members = np.zeros(poses, dtype=int)
+            self.per_pose: tuple[State, ...] = (None,) * poses
+            return
+        if len(temperatures) != poses:
+            raise CalibrationError(f"{label}: {len(temperatures)} temperatures for {poses} poses")
+        states = [parse_state(t, f"{label}: pose {i + 1}") for i, t in enumerate(temperatures)]
+        self.states = tuple(dict.fromkeys(states))
         index = {state: k for k, state in enumerate(self.states)}
         self._members = np.array([index[s] for s in states], dtype=int)
         self.per_pose = tuple(states)
 
-    def split(
-        self, parameters: ParameterSet
-    ) -> Iterator[tuple[ParameterSet, np.ndarray | slice]]:
+    def split(self, parameters: ParameterSet) -> Iterator[tuple[ParameterSet, np.ndarray | slice]]:
         """(the set at a group's temperatures, that group's poses) for every group; one group
         is all poses, as a slice (a view, not a copy, of every pose array)."""
         if len(self.states) == 1:

@@ -72,51 +72,64 @@ class Groups:
     reject: np.ndarray
     corner: np.ndarray
     """Per point: the rejection threshold k and the Huber corner c, in units of t."""
+    kinds: tuple[str, ...]
+    code: np.ndarray
+    """The kinds present, in order of first appearance, and per point its kind's index there:
+    per-kind sums over rows are then integer compares, not string compares."""
 
     @property
     def count(self) -> int:
         return len(self.kind)
 
 
-def _block_points(block: ResidualBlock) -> tuple[np.ndarray, list[str], np.ndarray]:
-    """Row -> local point, each point's kind, each point's index within its kind."""
+def _block_points(block: ResidualBlock) -> tuple[np.ndarray, list[tuple[str, int]], np.ndarray]:
+    """Row -> local point, the block's points as runs of (kind, count), each point's index
+    within its kind."""
     m = block.equations
     if block.kind == "reference_points":
         n = m // 3
-        return np.tile(np.arange(n), 3), ["reference"] * n, np.arange(n)
+        return np.tile(np.arange(n), 3), [("reference", n)], np.arange(n)
     if block.kind.startswith("fixed_points"):
         n = int(block.poses)  # type: ignore[attr-defined]
         d = m - 3 * n
         rows = np.r_[np.tile(np.arange(n), 3), n + np.arange(d)]
-        return rows, ["seat"] * n + ["length"] * d, np.r_[np.arange(n), np.arange(d)]
+        return rows, [("seat", n), ("length", d)], np.r_[np.arange(n), np.arange(d)]
     if block.kind == "spheres":
-        return np.arange(m), ["sphere"] * m, np.arange(m)
-    return np.arange(m), [block.kind] * m, np.arange(m)
+        return np.arange(m), [("sphere", m)], np.arange(m)
+    return np.arange(m), [(block.kind, m)], np.arange(m)
 
 
 def observation_groups(blocks: list[ResidualBlock]) -> Groups:
-    rows, kinds, owner, local = [], [], [], []
+    rows, runs, owner, local = [], [], [], []
     start = 0
     for index, block in enumerate(blocks):
-        block_rows, block_kinds, block_local = _block_points(block)
+        block_rows, block_runs, block_local = _block_points(block)
+        count = sum(n for _, n in block_runs)
         rows.append(block_rows + start)
-        kinds += block_kinds
-        owner.append(np.full(len(block_kinds), index))
+        runs += block_runs
+        owner.append(np.full(count, index))
         local.append(block_local)
-        start += len(block_kinds)
+        start += count
+    kinds = tuple(dict.fromkeys(k for k, n in runs if n))
+    code = np.repeat([kinds.index(k) if n else 0 for k, n in runs], [n for _, n in runs])
     row_index = np.concatenate(rows)
-    size = np.bincount(row_index, minlength=len(kinds))
-    rejectable = np.array([k in POINT_KINDS for k in kinds], dtype=bool)
+    size = np.bincount(row_index, minlength=start)
+    rejectable = np.isin(code, [c for c, k in enumerate(kinds) if k in POINT_KINDS])
+    kind: list[str] = []
+    for name, n in runs:
+        kind += [name] * n
     reject, corner = _thresholds(size, int(np.count_nonzero(rejectable)))
     return Groups(
         rows=row_index,
-        kind=tuple(kinds),
+        kind=tuple(kind),
         block=np.concatenate(owner),
         local=np.concatenate(local),
         size=size,
         rejectable=rejectable,
         reject=reject,
         corner=corner,
+        kinds=kinds,
+        code=code.astype(int),
     )
 
 
@@ -128,21 +141,20 @@ def standardised(
     residuals: np.ndarray, groups: Groups, unknowns: int, weights: np.ndarray
 ) -> tuple[np.ndarray, dict[str, float]]:
     """Each point's t = |r| / s, and the robust scale of each kind (weighted residual units)."""
-    kind = np.array(groups.kind)
-    row_kind = kind[groups.rows]
+    row_code = groups.code[groups.rows]
     used = weights[groups.rows] > 0.0
     rows = int(np.count_nonzero(used))
     inflation = np.sqrt(rows / (rows - unknowns)) if rows > unknowns else 1.0
     point_rows = groups.rejectable[groups.rows] & used
     pooled = _mad_scale(residuals[point_rows]) * inflation
     scales: dict[str, float] = {}
-    for name in dict.fromkeys(groups.kind):
-        mine = (row_kind == name) & used
+    for code, name in enumerate(groups.kinds):
+        mine = (row_code == code) & used
         own = _mad_scale(residuals[mine]) * inflation
         scales[name] = float(
             max(own if np.count_nonzero(mine) >= MIN_SCALE_ROWS else pooled, FLOOR_MM)
         )
-    per_point = np.array([scales[k] for k in groups.kind])
+    per_point = np.array([scales[k] for k in groups.kinds])[groups.code]
     squares = np.bincount(groups.rows, residuals * residuals, minlength=groups.count)
     return np.sqrt(squares) / per_point, scales
 
