@@ -146,7 +146,8 @@ def assess(
     factors = to_degrees(unknowns)
     spread = np.sqrt(np.maximum(np.diag(covariance), 0.0)) * factors
     arm = covariance[: len(kept), : len(kept)]
-    columns = [column_index(parameters)[n] for n in kept]
+    index = column_index(parameters)
+    columns = [index[n] for n in kept]
     sample = workspace.sample(nominal)
     measured_q = all_poses(blocks)
     stride = max(1, len(measured_q) // MEASURED_SAMPLE)

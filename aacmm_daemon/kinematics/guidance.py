@@ -112,7 +112,8 @@ def suggest_poses(
         else check_poses(q_deg, "poses so far")
     )
     names = analyse_identifiability(parameters, free=free).kept
-    columns = [column_index(parameters)[n] for n in names]
+    index = column_index(parameters)
+    columns = [index[n] for n in names]
     sample = workspace.sample(parameters)
     sample_jac = _jacobians(parameters, columns, sample)
     moment = np.einsum("nca,ncb->ab", sample_jac, sample_jac) / len(sample)

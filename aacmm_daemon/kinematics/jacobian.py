@@ -19,6 +19,7 @@ rows are component-major: all x residuals, then all y, then all z.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Sequence
 
 import numpy as np
@@ -92,38 +93,50 @@ def point_jacobian(vector: np.ndarray, q_rad: np.ndarray) -> tuple[np.ndarray, n
     """Probe points (3, N) mm and their Jacobian (27, 3, N): mm per mm and mm per RADIAN.
 
     `vector` is the 27-vector of `internal_vector`; `q_rad` is (N, 6) in radians. Every
-    operation writes into preallocated scratch or the result: fresh temporaries of the pose
-    count's size, each page-faulted in anew, cost more than the arithmetic.
+    operation writes into the result or into scratch this thread keeps (at most 2 MB): fresh
+    temporaries of the pose count's size, each page-faulted in anew, cost more than the
+    arithmetic.
     """
     p = np.asarray(vector, dtype=float)
     q = np.asarray(q_rad, dtype=float)
     n = q.shape[0]
     jac = np.empty((PARAMETER_COUNT, 3, n))
     point = np.empty((3, n))
-    width = min(n, _CHUNK)
-    scratch = _Scratch(width)
+    scratch = _scratch(min(n, _CHUNK))
     for start in range(0, n, _CHUNK):
         stop = min(start + _CHUNK, n)
         scratch.fill(p, q[start:stop], jac[:, :, start:stop], point[:, start:stop])
     return point, jac
 
 
+_LOCAL = threading.local()
+
+
+def _scratch(width: int) -> _Scratch:
+    """This thread's scratch, grown to `width` poses when it is narrower."""
+    found: _Scratch | None = getattr(_LOCAL, "scratch", None)
+    if found is None or found.width < width:
+        found = _LOCAL.scratch = _Scratch(width)
+    return found
+
+
 class _Scratch:
     """The work arrays of one chunk: frame axes, origins, differences and products."""
 
     def __init__(self, width: int) -> None:
-        self.origins = np.zeros((JOINTS + 1, 3, width))  # o_0 = 0, then o_1 .. o_6
+        self.width = width
+        self.origins = np.zeros((JOINTS + 1, 3, width))  # o_0 = 0 (never written), o_1 .. o_6
         self.y, self.z, self.u, self.tmp = np.empty((4, 3, width))
         self.diff = np.empty((JOINTS, 3, width))
         self.products = np.empty((JOINTS, width))
-        self.phi = np.empty((JOINTS, width))
+        self.phi, self.cos, self.sin = np.empty((3, JOINTS, width))
 
     def fill(self, p: np.ndarray, q: np.ndarray, jac: np.ndarray, point: np.ndarray) -> None:
         """Points and Jacobian columns of the poses `q` (at most the width) into the views."""
         m = q.shape[0]
         phi = self.phi[:, :m]
         np.add(q.T, p[_THETA:_ALPHA, None], out=phi)
-        cos, sin = np.cos(phi), np.sin(phi)
+        cos, sin = np.cos(phi, out=self.cos[:, :m]), np.sin(phi, out=self.sin[:, :m])
         ca, sa = np.cos(p[_ALPHA:_PROBE]), np.sin(p[_ALPHA:_PROBE])
         origins, diff = self.origins[:, :, :m], self.diff[:, :, :m]
         y, z, u, tmp = self.y[:, :m], self.z[:, :m], self.u[:, :m], self.tmp[:, :m]

@@ -131,7 +131,8 @@ def _effects(
     """
     geometric = null[-len(names) :] if names else np.zeros((0, null.shape[1]))
     jacobian = reference_jacobian(parameters, generic_poses())
-    effects = jacobian[:, [column_index(parameters)[n] for n in names]] @ geometric
+    index = column_index(parameters)
+    effects = jacobian[:, [index[n] for n in names]] @ geometric
     size = np.linalg.norm(null * scales[:, None], axis=0) * np.sqrt(jacobian.shape[0])
     moving = np.linalg.norm(effects, axis=0) > MOTION_TOLERANCE * size
     return effects, moving
