@@ -87,6 +87,15 @@ def _finite(value: Any, where: str) -> float:
     return number
 
 
+def _numbers(values: tuple[Any, ...], kind: str) -> tuple[float, ...]:
+    """`_finite` of each value; the message is only built for a bad one (a solver makes many
+    sets)."""
+    for i, v in enumerate(values):
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            _finite(v, f"{kind}[{i}]")
+    return tuple(map(float, values))
+
+
 @dataclass(frozen=True)
 class ParameterSet:
     """Standard DH: T_{i-1,i} = Rz(q_i + theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i), P = T_06 p."""
@@ -107,15 +116,11 @@ class ParameterSet:
             values = tuple(getattr(self, kind))
             if len(values) != JOINTS:
                 raise ParameterSetError(f"{kind}: expected {JOINTS} values, got {len(values)}")
-            object.__setattr__(
-                self, kind, tuple(_finite(v, f"{kind}[{i}]") for i, v in enumerate(values))
-            )
+            object.__setattr__(self, kind, _numbers(values, kind))
         probe = tuple(self.probe_mm)
         if len(probe) != 3:
             raise ParameterSetError(f"probe_mm: expected 3 values, got {len(probe)}")
-        object.__setattr__(
-            self, "probe_mm", tuple(_finite(v, f"probe_mm[{i}]") for i, v in enumerate(probe))
-        )
+        object.__setattr__(self, "probe_mm", _numbers(probe, "probe_mm"))
         object.__setattr__(self, "extras", dict(self.extras))
 
     @classmethod

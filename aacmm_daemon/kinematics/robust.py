@@ -150,7 +150,8 @@ def standardised(
     scales: dict[str, float] = {}
     for code, name in enumerate(groups.kinds):
         mine = (row_code == code) & used
-        own = _mad_scale(residuals[mine]) * inflation
+        same = np.array_equal(mine, point_rows)  # the only point kind: its median is known
+        own = pooled if same else _mad_scale(residuals[mine]) * inflation
         scales[name] = float(
             max(own if np.count_nonzero(mine) >= MIN_SCALE_ROWS else pooled, FLOOR_MM)
         )

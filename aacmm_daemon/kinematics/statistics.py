@@ -7,21 +7,21 @@ import numpy as np
 STAT_KEYS = ("max_mm", "std_mm", "mean_abs_mm", "rms_mm")
 
 
-def _column_statistics(columns: np.ndarray) -> list[dict[str, float]]:
-    """Per column; the sums are np.mean's and np.std's own (same values), without their
-    per-call checks (a report asks for a dozen columns)."""
-    count = columns.shape[0]
+def _row_statistics(rows: np.ndarray) -> list[dict[str, float]]:
+    """Per row of a (k, N) array: the sums of np.mean and np.std (ddof=1), along contiguous
+    rows and without their per-call checks (a report asks for a dozen series)."""
+    count = rows.shape[1]
     if count == 0:
         raise ValueError("no residuals to summarise")
-    magnitude = np.abs(columns)
-    largest = columns[np.argmax(magnitude, axis=0), np.arange(columns.shape[1])]
+    magnitude = np.abs(rows)
+    largest = rows[np.arange(rows.shape[0]), np.argmax(magnitude, axis=1)]
     if count > 1:
-        centred = columns - np.add.reduce(columns, axis=0) / count
-        std = np.sqrt(np.add.reduce(centred * centred, axis=0) / (count - 1))
+        centred = rows - (np.add.reduce(rows, axis=1) / count)[:, None]
+        std = np.sqrt(np.add.reduce(centred * centred, axis=1) / (count - 1))
     else:
-        std = np.zeros(columns.shape[1])
-    mean_abs = np.add.reduce(magnitude, axis=0) / count
-    rms = np.sqrt(np.add.reduce(columns * columns, axis=0) / count)
+        std = np.zeros(rows.shape[0])
+    mean_abs = np.add.reduce(magnitude, axis=1) / count
+    rms = np.sqrt(np.add.reduce(rows * rows, axis=1) / count)
     return [
         dict(zip(STAT_KEYS, values, strict=True))
         for values in zip(*(v.tolist() for v in (largest, std, mean_abs, rms)), strict=True)
@@ -30,7 +30,7 @@ def _column_statistics(columns: np.ndarray) -> list[dict[str, float]]:
 
 def axis_statistics(values: np.ndarray) -> dict[str, float]:
     """Signed value of largest magnitude, sample standard deviation, mean |.|, rms."""
-    return _column_statistics(np.asarray(values, dtype=float).reshape(-1, 1))[0]
+    return _row_statistics(np.asarray(values, dtype=float).reshape(1, -1))[0]
 
 
 def residual_statistics(errors_mm: np.ndarray) -> dict[str, dict[str, float]]:
@@ -54,11 +54,12 @@ def _statistics(sets: list[np.ndarray]) -> list[dict[str, dict[str, float]]]:
     for e in arrays:
         if e.ndim != 2 or e.shape[1] != 3 or e.shape[0] != arrays[0].shape[0]:
             raise ValueError(f"errors must have shape (N, 3), got {e.shape}")
-    columns = np.empty((arrays[0].shape[0], 4 * len(arrays)))
+    rows = np.empty((4 * len(arrays), arrays[0].shape[0]))
     for k, e in enumerate(arrays):
-        columns[:, 4 * k : 4 * k + 3] = e
-        columns[:, 4 * k + 3] = np.sqrt(np.add.reduce(e * e, axis=1))  # np.linalg.norm's sum
-    found = _column_statistics(columns)
+        x, y, z, distance = rows[4 * k : 4 * k + 4]
+        x[:], y[:], z[:] = e.T
+        np.sqrt(x * x + y * y + z * z, out=distance)  # np.linalg.norm's sum, in its order
+    found = _row_statistics(rows)
     return [
         dict(zip(("x", "y", "z", "distance"), found[4 * k : 4 * k + 4], strict=True))
         for k in range(len(arrays))
