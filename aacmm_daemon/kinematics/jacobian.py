@@ -103,13 +103,26 @@ def point_jacobian(vector: np.ndarray, q_rad: np.ndarray) -> tuple[np.ndarray, n
     jac = np.empty((PARAMETER_COUNT, 3, n))
     point = np.empty((3, n))
     scratch = _scratch(min(n, _CHUNK))
+    cos_q, sin_q = _joint_trigonometry(q)
     for start in range(0, n, _CHUNK):
-        stop = min(start + _CHUNK, n)
-        scratch.fill(p, q[start:stop], jac[:, :, start:stop], point[:, start:stop])
+        poses = slice(start, min(start + _CHUNK, n))
+        scratch.fill(p, cos_q[:, poses], sin_q[:, poses], jac[:, :, poses], point[:, poses])
     return point, jac
 
 
 _LOCAL = threading.local()
+
+
+def _joint_trigonometry(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos q and sin q (6, N), kept for the next call with equal angles: a fit linearises at
+    the same poses again and again, and the sines are a fifth of the work. Compared by value,
+    so a changed array is never mistaken for the one kept."""
+    kept = getattr(_LOCAL, "angles", None)
+    if kept is not None and kept[0].shape == q.shape and np.array_equal(kept[0], q):
+        return kept[1], kept[2]
+    found = (q.copy(), np.cos(q.T), np.sin(q.T))
+    _LOCAL.angles = found
+    return found[1], found[2]
 
 
 def _scratch(width: int) -> _Scratch:
@@ -129,14 +142,27 @@ class _Scratch:
         self.y, self.z, self.u, self.tmp = np.empty((4, 3, width))
         self.diff = np.empty((JOINTS, 3, width))
         self.products = np.empty((JOINTS, width))
-        self.phi, self.cos, self.sin = np.empty((3, JOINTS, width))
+        self.phi, self.cos, self.sin = np.empty((3, JOINTS, width))  # phi: (6, N) scratch
 
-    def fill(self, p: np.ndarray, q: np.ndarray, jac: np.ndarray, point: np.ndarray) -> None:
-        """Points and Jacobian columns of the poses `q` (at most the width) into the views."""
-        m = q.shape[0]
-        phi = self.phi[:, :m]
-        np.add(q.T, p[_THETA:_ALPHA, None], out=phi)
-        cos, sin = np.cos(phi, out=self.cos[:, :m]), np.sin(phi, out=self.sin[:, :m])
+    def fill(
+        self,
+        p: np.ndarray,
+        cos_q: np.ndarray,
+        sin_q: np.ndarray,
+        jac: np.ndarray,
+        point: np.ndarray,
+    ) -> None:
+        """Points and Jacobian columns of poses given by cos q, sin q (6, at most the width)."""
+        m = cos_q.shape[1]
+        # cos and sin of q + theta by the angle sum: no sines of the poses' size again.
+        cos_t, sin_t = np.cos(p[_THETA:_ALPHA, None]), np.sin(p[_THETA:_ALPHA, None])
+        cos, sin, tmp6 = self.cos[:, :m], self.sin[:, :m], self.phi[:, :m]
+        np.multiply(cos_q, cos_t, out=cos)
+        np.multiply(sin_q, sin_t, out=tmp6)
+        cos -= tmp6
+        np.multiply(sin_q, cos_t, out=sin)
+        np.multiply(cos_q, sin_t, out=tmp6)
+        sin += tmp6
         ca, sa = np.cos(p[_ALPHA:_PROBE]), np.sin(p[_ALPHA:_PROBE])
         origins, diff = self.origins[:, :, :m], self.diff[:, :, :m]
         y, z, u, tmp = self.y[:, :m], self.z[:, :m], self.u[:, :m], self.tmp[:, :m]
