@@ -108,8 +108,11 @@ def point_variances(
     if len(q_deg) == 0 or not len(columns):
         return np.zeros(len(q_deg))
     _, jac = model_jacobian(parameters, np.radians(q_deg))
-    mine = jac[list(columns)].reshape(len(columns), -1)  # (k, 3N)
-    per_row = np.sum((covariance @ mine) * mine, axis=0)
+    rows = jac.reshape(jac.shape[0], -1)  # (K, 3N), a view
+    # C laid into all K columns (zeros elsewhere): no copies of the Jacobian's kept rows.
+    spread = np.zeros((rows.shape[0], rows.shape[0]))
+    spread[np.ix_(columns, columns)] = covariance
+    per_row = np.einsum("ij,ij->j", spread @ rows, rows)
     return per_row.reshape(3, -1).sum(axis=0)
 
 
