@@ -110,13 +110,14 @@ def _table(values: object, columns: int, what: str, label: str) -> np.ndarray:
 
 
 def _check_finite(table: np.ndarray, names: list[str], what: str, label: str, fix: str) -> None:
-    bad = np.argwhere(~np.isfinite(table))
-    if bad.size:
-        pose, column = bad[0]
-        raise CalibrationError(
-            f"{label}: pose {pose + 1}: {what} {names[column]} is not a finite number "
-            f"({float(table[pose, column])}); {fix}"
-        )
+    finite = np.isfinite(table)
+    if finite.all():
+        return
+    pose, column = np.argwhere(~finite)[0]
+    raise CalibrationError(
+        f"{label}: pose {pose + 1}: {what} {names[column]} is not a finite number "
+        f"({float(table[pose, column])}); {fix}"
+    )
 
 
 def check_poses(q_deg: object, label: str) -> np.ndarray:

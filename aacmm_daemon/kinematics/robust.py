@@ -111,10 +111,13 @@ def observation_groups(blocks: list[ResidualBlock]) -> Groups:
         local.append(block_local)
         start += count
     kinds = tuple(dict.fromkeys(k for k, n in runs if n))
-    code = np.repeat([kinds.index(k) if n else 0 for k, n in runs], [n for _, n in runs])
+    code = np.repeat(
+        np.array([kinds.index(k) if n else 0 for k, n in runs], dtype=int),
+        np.array([n for _, n in runs], dtype=int),
+    )
     row_index = np.concatenate(rows)
     size = np.bincount(row_index, minlength=start)
-    rejectable = np.isin(code, [c for c, k in enumerate(kinds) if k in POINT_KINDS])
+    rejectable = np.array([k in POINT_KINDS for k in kinds], dtype=bool)[code]
     kind: list[str] = []
     for name, n in runs:
         kind += [name] * n
@@ -129,7 +132,7 @@ def observation_groups(blocks: list[ResidualBlock]) -> Groups:
         reject=reject,
         corner=corner,
         kinds=kinds,
-        code=code.astype(int),
+        code=code,
     )
 
 
@@ -169,9 +172,11 @@ def _quantiles(rows: int, points: int) -> tuple[float, float]:
 
 def _thresholds(size: np.ndarray, points: int) -> tuple[np.ndarray, np.ndarray]:
     """Per point: the rejection threshold k and the Huber corner c (in units of t)."""
-    sizes, inverse = np.unique(np.maximum(size, 1), return_inverse=True)
-    found = np.array([_quantiles(int(rows), points) for rows in sizes]).reshape(-1, 2)
-    return found[inverse, 0], found[inverse, 1]
+    rows = np.maximum(size, 1)
+    table = np.zeros((int(rows.max(initial=1)) + 1, 2))  # by row count: a point has 1 to 3
+    for count in np.flatnonzero(np.bincount(rows)):
+        table[count] = _quantiles(int(count), points)
+    return table[rows, 0], table[rows, 1]
 
 
 def huber_weights(t: np.ndarray, groups: Groups) -> np.ndarray:
