@@ -120,7 +120,8 @@ def _joint_trigonometry(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     kept = getattr(_LOCAL, "angles", None)
     if kept is not None and kept[0].shape == q.shape and np.array_equal(kept[0], q):
         return kept[1], kept[2]
-    found = (q.copy(), np.cos(q.T), np.sin(q.T))
+    rows = np.ascontiguousarray(q.T)  # (6, N) in rows: the angle sums of `fill` read them so
+    found = (q.copy(), np.cos(rows), np.sin(rows))
     _LOCAL.angles = found
     return found[1], found[2]
 
