@@ -15,6 +15,7 @@ import numpy as np
 from aacmm_daemon.kinematics.joint_angles import JointAngles
 from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
 from aacmm_daemon.kinematics.thermal import effective_lengths
+from aacmm_daemon.kinematics.trigonometry import turned
 
 _CHUNK = 4096
 
@@ -67,13 +68,37 @@ class ForwardModel:
             result[start:stop] = self._chunk(q[start:stop]).T
         return result
 
+    @property
+    def plain(self) -> bool:
+        """No error-model angles (harmonics, deflection): the joints turn through q + theta."""
+        return self._angles is None
+
+    def points_trig(self, cos_q: np.ndarray, sin_q: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """`points_rad` into `out` from cos q and sin q (6, N) of the poses (trigonometry.py),
+        for a `plain` set: an angle sum instead of new sines."""
+        n = cos_q.shape[1]
+        width = min(n, _CHUNK)
+        work = np.empty((3, JOINTS, width))
+        for start in range(0, n, _CHUNK):
+            poses = slice(start, min(start + _CHUNK, n))
+            m = poses.stop - start
+            cos, sin = turned(
+                cos_q[:, poses], sin_q[:, poses], np.asarray(self._theta), tuple(work[:, :, :m])
+            )
+            out[poses] = self._chain(cos, sin).T
+        return out
+
     def _chunk(self, q: np.ndarray) -> np.ndarray:
         if self._angles is None:
             phi = q.T + np.asarray(self._theta)[:, None]
             cos, sin = np.cos(phi), np.sin(phi)
         else:
             cos, sin = self._angles.cos_sin(q)
-        m = q.shape[0]
+        return self._chain(cos, sin)
+
+    def _chain(self, cos: np.ndarray, sin: np.ndarray) -> np.ndarray:
+        """(3, M) points from the cos and sin (6, M) of the angles the joints turn through."""
+        m = cos.shape[1]
         xyz = np.empty((3, m))
         x, y, z = xyz
         wx, wy, tmp = np.empty(m), np.empty(m), np.empty(m)

@@ -26,6 +26,7 @@ import numpy as np
 
 from aacmm_daemon.kinematics.forward import _as_poses
 from aacmm_daemon.kinematics.parameters import JOINTS, PARAMETER_NAMES, ParameterSet, is_angle
+from aacmm_daemon.kinematics.trigonometry import joint_trigonometry, turned
 
 PARAMETER_COUNT = len(PARAMETER_NAMES)
 _A, _D, _THETA, _ALPHA, _PROBE = 0, 6, 12, 18, 24
@@ -95,7 +96,7 @@ def point_jacobian(vector: np.ndarray, q_rad: np.ndarray) -> tuple[np.ndarray, n
     `vector` is the 27-vector of `internal_vector`; `q_rad` is (N, 6) in radians. Every
     operation writes into the result or into scratch this thread keeps (at most 2 MB): fresh
     temporaries of the pose count's size, each page-faulted in anew, cost more than the
-    arithmetic.
+    arithmetic. The poses' cos q and sin q are kept for the next call (trigonometry.py).
     """
     p = np.asarray(vector, dtype=float)
     q = np.asarray(q_rad, dtype=float)
@@ -103,7 +104,7 @@ def point_jacobian(vector: np.ndarray, q_rad: np.ndarray) -> tuple[np.ndarray, n
     jac = np.empty((PARAMETER_COUNT, 3, n))
     point = np.empty((3, n))
     scratch = _scratch(min(n, _CHUNK))
-    cos_q, sin_q = _joint_trigonometry(q)
+    cos_q, sin_q = joint_trigonometry(q)
     for start in range(0, n, _CHUNK):
         poses = slice(start, min(start + _CHUNK, n))
         scratch.fill(p, cos_q[:, poses], sin_q[:, poses], jac[:, :, poses], point[:, poses])
@@ -111,19 +112,6 @@ def point_jacobian(vector: np.ndarray, q_rad: np.ndarray) -> tuple[np.ndarray, n
 
 
 _LOCAL = threading.local()
-
-
-def _joint_trigonometry(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """cos q and sin q (6, N), kept for the next call with equal angles: a fit linearises at
-    the same poses again and again, and the sines are a fifth of the work. Compared by value,
-    so a changed array is never mistaken for the one kept."""
-    kept = getattr(_LOCAL, "angles", None)
-    if kept is not None and kept[0].shape == q.shape and np.array_equal(kept[0], q):
-        return kept[1], kept[2]
-    rows = np.ascontiguousarray(q.T)  # (6, N) in rows: the angle sums of `fill` read them so
-    found = (q.copy(), np.cos(rows), np.sin(rows))
-    _LOCAL.angles = found
-    return found[1], found[2]
 
 
 def _scratch(width: int) -> _Scratch:
@@ -155,15 +143,9 @@ class _Scratch:
     ) -> None:
         """Points and Jacobian columns of poses given by cos q, sin q (6, at most the width)."""
         m = cos_q.shape[1]
-        # cos and sin of q + theta by the angle sum: no sines of the poses' size again.
-        cos_t, sin_t = np.cos(p[_THETA:_ALPHA, None]), np.sin(p[_THETA:_ALPHA, None])
-        cos, sin, tmp6 = self.cos[:, :m], self.sin[:, :m], self.phi[:, :m]
-        np.multiply(cos_q, cos_t, out=cos)
-        np.multiply(sin_q, sin_t, out=tmp6)
-        cos -= tmp6
-        np.multiply(sin_q, cos_t, out=sin)
-        np.multiply(cos_q, sin_t, out=tmp6)
-        sin += tmp6
+        cos, sin = turned(
+            cos_q, sin_q, p[_THETA:_ALPHA], (self.cos[:, :m], self.sin[:, :m], self.phi[:, :m])
+        )
         ca, sa = np.cos(p[_ALPHA:_PROBE]), np.sin(p[_ALPHA:_PROBE])
         origins, diff = self.origins[:, :, :m], self.diff[:, :, :m]
         y, z, u, tmp = self.y[:, :m], self.z[:, :m], self.u[:, :m], self.tmp[:, :m]

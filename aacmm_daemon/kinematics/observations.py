@@ -21,6 +21,7 @@ from aacmm_daemon.kinematics.identifiability import generic_poses
 from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
 from aacmm_daemon.kinematics.pose_temperatures import TemperatureGroups
 from aacmm_daemon.kinematics.statistics import paired_statistics
+from aacmm_daemon.kinematics.trigonometry import joint_trigonometry
 
 _KEPT = 4
 """Error sets a block keeps: a fit's start and its last iterates."""
@@ -231,7 +232,9 @@ class ReferencePoints:
         points = np.empty_like(self.reference_mm)
         for arm, rows in self.temperatures.split(parameters):
             model = ForwardModel(arm)
-            if isinstance(rows, slice):
+            if isinstance(rows, slice) and model.plain:  # the poses' sines, as the Jacobian's
+                model.points_trig(*joint_trigonometry(self.q_rad), out=points)
+            elif isinstance(rows, slice):
                 model.points_rad(self.q_rad, out=points)
             else:
                 points[rows] = model.points_rad(self.q_rad[rows])

@@ -1,8 +1,8 @@
 """What identify() reuses instead of recomputing gives what recomputing gives.
 
-The Jacobian's per-thread scratch and its chunks, the errors a reference block keeps (by
-geometry), the start linearisation the solver takes over, the report's statistics in one pass,
-and the kinds as integer codes.
+The Jacobian's per-thread scratch and its chunks, the kept sines of the poses, the errors a
+reference block keeps (by geometry), the start the solver takes over, the report's statistics in
+one pass, and the kinds as integer codes.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from aacmm_daemon.kinematics.observations import ReferencePoints
 from aacmm_daemon.kinematics.robust import observation_groups
 from aacmm_daemon.kinematics.solver import accumulate, solve
 from aacmm_daemon.kinematics.statistics import paired_statistics, residual_statistics
+from aacmm_daemon.kinematics.trigonometry import joint_trigonometry
 
 from .conftest import uniform_poses
 
@@ -148,3 +149,16 @@ def test_kind_codes_follow_the_kinds_in_order_of_appearance() -> None:
         if component.p_value is not None:
             below = chi2.cdf(component.chi_square, component.redundancy)
             assert component.p_value == pytest.approx(min(1.0, 2.0 * min(below, 1.0 - below)))
+
+
+def test_kept_sines_follow_the_poses_by_value() -> None:
+    q = np.radians(uniform_poses(np.random.default_rng(9), 25))
+    cos_q, sin_q = joint_trigonometry(q)
+    assert np.array_equal(cos_q, np.cos(q.T)) and np.array_equal(sin_q, np.sin(q.T))
+    assert joint_trigonometry(q.copy())[0] is cos_q  # equal poses: the kept ones
+    changed = q.copy()
+    changed[3, 2] += 1e-9
+    assert np.array_equal(joint_trigonometry(changed)[1], np.sin(changed.T))
+    model = ForwardModel(TRUTH)
+    by_sum = model.points_trig(*joint_trigonometry(q), out=np.empty((25, 3)))
+    assert model.plain and np.allclose(by_sum, model.points_rad(q), rtol=0.0, atol=1e-11)

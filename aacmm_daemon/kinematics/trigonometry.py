@@ -1,0 +1,48 @@
+"""Cosines and sines of a pose set's joint angles, kept for the next call with the same poses.
+
+A fit evaluates the same poses again and again (each linearisation, each forward pass of a
+trial step), and their sines are a large part of each pass: with cos q and sin q kept, the
+angles the chain turns through, q + theta, take an angle sum instead,
+
+    cos(q + theta) = cos q cos theta - sin q sin theta
+    sin(q + theta) = sin q cos theta + cos q sin theta
+
+exact to rounding. One pose set is kept per thread, compared by value: a changed array is never
+mistaken for the one kept.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+_LOCAL = threading.local()
+
+
+def joint_trigonometry(q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos q and sin q (6, N), in rows, of (N, 6) joint angles in radians (read-only)."""
+    kept = getattr(_LOCAL, "angles", None)
+    if kept is not None and kept[0].shape == q_rad.shape and np.array_equal(kept[0], q_rad):
+        return kept[1], kept[2]
+    rows = np.ascontiguousarray(q_rad.T)
+    found = (np.array(q_rad, dtype=float), np.cos(rows), np.sin(rows))
+    for array in found:
+        array.setflags(write=False)
+    _LOCAL.angles = found
+    return found[1], found[2]
+
+
+def turned(
+    cos_q: np.ndarray, sin_q: np.ndarray, theta_rad: np.ndarray, out: tuple[np.ndarray, ...]
+) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of q + theta (theta per joint) into `out` = (cos, sin, scratch), all (6, M)."""
+    cos, sin, scratch = out
+    cos_t, sin_t = np.cos(theta_rad)[:, None], np.sin(theta_rad)[:, None]
+    np.multiply(cos_q, cos_t, out=cos)
+    np.multiply(sin_q, sin_t, out=scratch)
+    cos -= scratch
+    np.multiply(sin_q, cos_t, out=sin)
+    np.multiply(cos_q, sin_t, out=scratch)
+    sin += scratch
+    return cos, sin
