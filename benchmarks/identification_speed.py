@@ -164,7 +164,7 @@ def main() -> None:
     for n in SIZES:
         q = 180.0 - rng.uniform(0.0, 360.0, (n, 6))
         ref = probe_points(truth, q)
-        repeats = 10 if n <= 50 else 3
+        repeats = 10 if n <= 50 else 5 if n <= 2_000 else 3  # enough for a steady best-of
 
         def ours(q: np.ndarray = q, ref: np.ndarray = ref) -> ParameterSet:
             return identify(nominal, q, ref).parameters
