@@ -200,7 +200,7 @@ def solve(
     each block's `linearise` at that start, if the caller already computed it, and `summed`
     its `accumulate`. A list `initial` is emptied once taken over: its tall Jacobians are then
     freed as soon as the solver moves on, and the next one reuses their memory instead of
-    page-faulting in new memory (on a 2,000-pose fit, about a fifth of the time).
+    page-faulting in new memory (some 700 page faults on a 2,000-pose fit).
     """
     problem = _Problem(blocks, start, list(kept), nuisance)
     n, rows = problem.unknowns, problem.equations
