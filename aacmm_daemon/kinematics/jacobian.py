@@ -19,12 +19,14 @@ rows are component-major: all x residuals, then all y, then all z.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Sequence
 
 import numpy as np
 
 from aacmm_daemon.kinematics.forward import _as_poses
 from aacmm_daemon.kinematics.parameters import JOINTS, PARAMETER_NAMES, ParameterSet, is_angle
+from aacmm_daemon.kinematics.trigonometry import joint_trigonometry, turned
 
 PARAMETER_COUNT = len(PARAMETER_NAMES)
 _A, _D, _THETA, _ALPHA, _PROBE = 0, 6, 12, 18, 24
@@ -75,55 +77,118 @@ def from_internal(base: ParameterSet, vector: np.ndarray) -> ParameterSet:
     )
 
 
-def _cross_into(out: np.ndarray, u: np.ndarray, v: np.ndarray) -> None:
-    """out[k, :, n] = u[k, :, n] x v[k, :, n] for stacks of 3-vectors laid out (K, 3, N)."""
-    np.multiply(u[:, 1], v[:, 2], out=out[:, 0])
-    out[:, 0] -= u[:, 2] * v[:, 1]
-    np.multiply(u[:, 2], v[:, 0], out=out[:, 1])
-    out[:, 1] -= u[:, 0] * v[:, 2]
-    np.multiply(u[:, 0], v[:, 1], out=out[:, 2])
-    out[:, 2] -= u[:, 1] * v[:, 0]
+_CHUNK = 4096
+"""Poses per pass: bounds the scratch (about 0.5 kB a pose) of a large pose set."""
+
+
+def _cross_into(out: np.ndarray, u: np.ndarray, v: np.ndarray, tmp: np.ndarray) -> None:
+    """out[k, :, n] = u[k, :, n] x v[k, :, n] for stacks of 3-vectors laid out (K, 3, N);
+    `tmp` is (K, N) scratch."""
+    for a, b, c in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        np.multiply(u[:, b], v[:, c], out=out[:, a])
+        np.multiply(u[:, c], v[:, b], out=tmp)
+        out[:, a] -= tmp
 
 
 def point_jacobian(vector: np.ndarray, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Probe points (3, N) mm and their Jacobian (27, 3, N): mm per mm and mm per RADIAN.
 
-    `vector` is the 27-vector of `internal_vector`; `q_rad` is (N, 6) in radians.
+    `vector` is the 27-vector of `internal_vector`; `q_rad` is (N, 6) in radians. Every
+    operation writes into the result or into scratch this thread keeps (at most 2 MB): fresh
+    temporaries of the pose count's size, each page-faulted in anew, cost more than the
+    arithmetic. The poses' cos q and sin q are kept for the next call (trigonometry.py).
     """
     p = np.asarray(vector, dtype=float)
     q = np.asarray(q_rad, dtype=float)
     n = q.shape[0]
-    phi = q.T + p[_THETA:_ALPHA, None]
-    cos, sin = np.cos(phi), np.sin(phi)
-    ca, sa = np.cos(p[_ALPHA:_PROBE]), np.sin(p[_ALPHA:_PROBE])
     jac = np.empty((PARAMETER_COUNT, 3, n))
-    axes = jac[_D:_THETA]  # z_{i-1}: the d_i columns are the joint axes themselves
-    xs = jac[_A:_D]  # x_i: the a_i columns
-    origins_before = np.empty((JOINTS, 3, n))  # o_{i-1}
-    origins = np.empty((JOINTS, 3, n))  # o_i
-    x, y, z = np.zeros((3, n)), np.zeros((3, n)), np.zeros((3, n))
-    x[0], y[1], z[2] = 1.0, 1.0, 1.0
-    origin = np.zeros((3, n))
-    u = np.empty((3, n))
-    for i in range(JOINTS):
-        c, s = cos[i], sin[i]
-        axes[i] = z
-        origins_before[i] = origin
-        x_new = xs[i]
-        np.multiply(x, c, out=x_new)
-        x_new += y * s
-        np.multiply(y, c, out=u)
-        u -= x * s
-        y = u * ca[i] + z * sa[i]
-        z = z * ca[i] - u * sa[i]
-        x = x_new
-        origin = origin + axes[i] * p[_D + i] + x_new * p[_A + i]
-        origins[i] = origin
-    jac[_PROBE], jac[_PROBE + 1], jac[_PROBE + 2] = x, y, z
-    point = origin + x * p[_PROBE] + y * p[_PROBE + 1] + z * p[_PROBE + 2]
-    _cross_into(jac[_THETA:_ALPHA], axes, point - origins_before)
-    _cross_into(jac[_ALPHA:_PROBE], xs, point - origins)
+    point = np.empty((3, n))
+    scratch = _scratch(min(n, _CHUNK))
+    cos_q, sin_q = joint_trigonometry(q)
+    for start in range(0, n, _CHUNK):
+        poses = slice(start, min(start + _CHUNK, n))
+        scratch.fill(p, cos_q[:, poses], sin_q[:, poses], jac[:, :, poses], point[:, poses])
     return point, jac
+
+
+_LOCAL = threading.local()
+
+
+def _scratch(width: int) -> _Scratch:
+    """This thread's scratch, grown to `width` poses when it is narrower."""
+    found: _Scratch | None = getattr(_LOCAL, "scratch", None)
+    if found is None or found.width < width:
+        found = _LOCAL.scratch = _Scratch(width)
+    return found
+
+
+class _Scratch:
+    """The work arrays of one chunk: frame axes, origins, differences and products."""
+
+    def __init__(self, width: int) -> None:
+        self.width = width
+        self.origins = np.zeros((JOINTS + 1, 3, width))  # o_0 = 0 (never written), o_1 .. o_6
+        self.y, self.z, self.u, self.tmp = np.empty((4, 3, width))
+        self.diff = np.empty((JOINTS, 3, width))
+        self.products = np.empty((JOINTS, width))
+        self.phi, self.cos, self.sin = np.empty((3, JOINTS, width))  # phi: (6, N) scratch
+
+    def fill(
+        self,
+        p: np.ndarray,
+        cos_q: np.ndarray,
+        sin_q: np.ndarray,
+        jac: np.ndarray,
+        point: np.ndarray,
+    ) -> None:
+        """Points and Jacobian columns of poses given by cos q, sin q (6, at most the width)."""
+        m = cos_q.shape[1]
+        cos, sin = turned(
+            cos_q, sin_q, p[_THETA:_ALPHA], (self.cos[:, :m], self.sin[:, :m], self.phi[:, :m])
+        )
+        ca, sa = np.cos(p[_ALPHA:_PROBE]), np.sin(p[_ALPHA:_PROBE])
+        origins, diff = self.origins[:, :, :m], self.diff[:, :, :m]
+        y, z, u, tmp = self.y[:, :m], self.z[:, :m], self.u[:, :m], self.tmp[:, :m]
+        axes = jac[_D:_THETA]  # z_{i-1}: the d_i columns are the joint axes themselves
+        xs = jac[_A:_D]  # x_i: the a_i columns
+        x = jac[_PROBE]  # the base frame's x axis to start with; overwritten at the end
+        x[...] = 0.0
+        y[...] = 0.0
+        z[...] = 0.0
+        x[0], y[1], z[2] = 1.0, 1.0, 1.0
+        for i in range(JOINTS):
+            c, s = cos[i], sin[i]
+            axes[i] = z
+            x_new = xs[i]
+            np.multiply(x, c, out=x_new)
+            np.multiply(y, s, out=tmp)
+            x_new += tmp
+            np.multiply(y, c, out=u)
+            np.multiply(x, s, out=tmp)
+            u -= tmp
+            np.multiply(u, ca[i], out=y)
+            np.multiply(z, sa[i], out=tmp)
+            y += tmp
+            z *= ca[i]
+            np.multiply(u, sa[i], out=tmp)
+            z -= tmp
+            x = x_new
+            origin = origins[i + 1]
+            np.multiply(axes[i], p[_D + i], out=origin)
+            origin += origins[i]
+            np.multiply(x_new, p[_A + i], out=tmp)
+            origin += tmp
+        jac[_PROBE], jac[_PROBE + 1], jac[_PROBE + 2] = x, y, z
+        np.multiply(x, p[_PROBE], out=point)
+        point += origins[JOINTS]
+        for k, axis in ((1, y), (2, z)):
+            np.multiply(axis, p[_PROBE + k], out=tmp)
+            point += tmp
+        products = self.products[:, :m]
+        np.subtract(point, origins[:JOINTS], out=diff)
+        _cross_into(jac[_THETA:_ALPHA], axes, diff, products)
+        np.subtract(point, origins[1:], out=diff)
+        _cross_into(jac[_ALPHA:_PROBE], xs, diff, products)
 
 
 def probe_jacobian(

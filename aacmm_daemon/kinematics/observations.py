@@ -20,8 +20,11 @@ from aacmm_daemon.kinematics.forward import ForwardModel
 from aacmm_daemon.kinematics.identifiability import generic_poses
 from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
 from aacmm_daemon.kinematics.pose_temperatures import TemperatureGroups
-from aacmm_daemon.kinematics.statistics import residual_statistics
+from aacmm_daemon.kinematics.statistics import paired_statistics
+from aacmm_daemon.kinematics.trigonometry import joint_trigonometry
 
+_KEPT = 4
+"""Error sets a block keeps: a fit's start and its last iterates."""
 DUPLICATE_TOLERANCE_DEG = 1e-6
 """Poses whose joints all agree to this (well below one count of a 2^24 encoder) are the same."""
 
@@ -108,13 +111,14 @@ def _table(values: object, columns: int, what: str, label: str) -> np.ndarray:
 
 
 def _check_finite(table: np.ndarray, names: list[str], what: str, label: str, fix: str) -> None:
-    bad = np.argwhere(~np.isfinite(table))
-    if bad.size:
-        pose, column = bad[0]
-        raise CalibrationError(
-            f"{label}: pose {pose + 1}: {what} {names[column]} is not a finite number "
-            f"({float(table[pose, column])}); {fix}"
-        )
+    finite = np.isfinite(table)
+    if finite.all():
+        return
+    pose, column = np.argwhere(~finite)[0]
+    raise CalibrationError(
+        f"{label}: pose {pose + 1}: {what} {names[column]} is not a finite number "
+        f"({float(table[pose, column])}); {fix}"
+    )
 
 
 def check_poses(q_deg: object, label: str) -> np.ndarray:
@@ -219,19 +223,35 @@ class ReferencePoints:
     def errors(self, parameters: ParameterSet) -> np.ndarray:
         """(N, 3) model point minus reference point, mm: what the arm would read too much.
 
-        The last two results are kept (a report asks for the same two sets several times); a
-        ParameterSet is immutable, so the same object always gives the same errors. Each
+        The last few results are kept, by geometry (a report asks for the errors at the start
+        of a fit and at its end, which the solver's last forward pass already computed). Each
         temperature group is computed with the set expanded to its own temperature."""
-        for known, found in self._recent:
-            if known is parameters:
-                return found
+        found = self._known(parameters)
+        if found is not None:
+            return found
         points = np.empty_like(self.reference_mm)
         for arm, rows in self.temperatures.split(parameters):
-            points[rows] = ForwardModel(arm).points_rad(self.q_rad[rows])
-        found = points - self.reference_mm
-        found.setflags(write=False)
-        self._recent = [(parameters, found), *self._recent[:1]]
-        return found
+            model = ForwardModel(arm)
+            if isinstance(rows, slice) and model.plain:  # the poses' sines, as the Jacobian's
+                model.points_trig(*joint_trigonometry(self.q_rad), out=points)
+            elif isinstance(rows, slice):
+                model.points_rad(self.q_rad, out=points)
+            else:
+                points[rows] = model.points_rad(self.q_rad[rows])
+        points -= self.reference_mm
+        self._keep(parameters, points)
+        return points
+
+    def _known(self, parameters: ParameterSet) -> np.ndarray | None:
+        for known, found in self._recent:
+            if known is parameters or known == parameters:
+                return found
+        return None
+
+    def _keep(self, parameters: ParameterSet, errors: np.ndarray) -> None:
+        """Keep these errors (read-only from now on) for a set equal to `parameters`."""
+        errors.setflags(write=False)
+        self._recent = [(parameters, errors), *self._recent[: _KEPT - 1]]
 
     def nuisance_start(self, parameters: ParameterSet) -> np.ndarray:
         return np.zeros(0)
@@ -241,6 +261,8 @@ class ReferencePoints:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         points, jac = self.temperatures.jacobian(parameters, self.q_rad)
         residuals = points.reshape(-1) - self._reference
+        if self._known(parameters) is None:
+            self._keep(parameters, residuals.reshape(3, -1).T)
         arm = jac.reshape(jac.shape[0], -1).T
         return self._weigh(residuals), self._weigh(arm), np.zeros((self.equations, 0))
 
@@ -262,8 +284,13 @@ class ReferencePoints:
         return {
             "reference_points": {
                 "poses": self.poses,
-                "before": residual_statistics(self.errors(before[0])),
-                "after": residual_statistics(self.errors(after[0])),
+                **dict(
+                    zip(
+                        ("before", "after"),
+                        paired_statistics(self.errors(before[0]), self.errors(after[0])),
+                        strict=True,
+                    )
+                ),
             }
         }
 
