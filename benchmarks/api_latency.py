@@ -8,6 +8,8 @@ next to a baseline measured in the same run:
   against a plain GET /healthz round trip, and the latch p99 against a bare SQLite WAL commit
   (synchronous=FULL) timed here on the same disk, one after each trigger so that both see the
   same load (the bar: <= 3x that p99 + 2 ms; a trigger is committed before it is announced);
+- the same latch -> WebSocket latency and bar with the emulated arm in a process of its own
+  (as a real arm is a device of its own) firing the probe itself;
 - the daemon process's CPU at 1 kHz with one default-rate WebSocket client, against a process
   running the same in-process emulator and only a bare pty read loop (the bar: <= 3x);
 - live points per second one WebSocket client receives unthrottled (?rate_hz=0), against the
@@ -49,11 +51,40 @@ LISTENING = re.compile(r"API listening on http://127\.0\.0\.1:(\d+)/")
 
 
 @contextmanager
+def emulated_arm(trigger_every_s: float) -> Iterator[str]:
+    """The emulator in a process of its own, as a real arm is a device of its own, firing the
+    probe every ``trigger_every_s``; yields its pty."""
+    argv = ["emulate", "--pty", "--pose", "10,20,30,40,50,60"]
+    argv += ["--trigger-every", str(trigger_every_s)]
+    process = subprocess.Popen(
+        [sys.executable, "-m", "aacmm_daemon", *argv],
+        cwd=REPO_ROOT,
+        env={**os.environ, "PYTHONPATH": str(REPO_ROOT)},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        first = process.stdout.readline() if process.stdout is not None else ""
+        if not first.startswith("PTY "):
+            raise SystemExit(f"the emulator did not start: {first!r}")
+        yield first.split(maxsplit=1)[1].strip()
+    finally:
+        process.send_signal(signal.SIGTERM)
+        process.wait(30)
+
+
+@contextmanager
 def daemon(
-    rate_hz: int, workdir: Path, settings: dict[str, str] | None = None, nofile: int | None = None
+    rate_hz: int,
+    workdir: Path,
+    settings: dict[str, str] | None = None,
+    nofile: int | None = None,
+    serial: str | None = None,
 ) -> Iterator[tuple[str, int]]:
     """A daemon process on a free port, with extra AACMM_* `settings` and a `nofile` limit
-    (as LimitNOFILE= in the unit sets it); yields its base URL and process id."""
+    (as LimitNOFILE= in the unit sets it), on its own emulator or on the arm at `serial`;
+    yields its base URL and process id."""
     workdir.mkdir(parents=True, exist_ok=True)
     config = workdir / "config.toml"
     config.write_text("")
@@ -62,6 +93,8 @@ def daemon(
     environment.update(PYTHONPATH=str(REPO_ROOT), AACMM_STREAM_RATE_HZ=str(rate_hz))
     environment.update(settings or {})
     argv = ["serve", "--emulator", "--rate", str(rate_hz), "--pose", "10,20,30,40,50,60"]
+    if serial is not None:
+        argv = ["serve", "--serial", serial]
     argv += ["--http-port", "0", "--data-dir", str(workdir / "data"), "--config", str(config)]
     with log.open("w") as stderr:
         process = subprocess.Popen(
@@ -130,6 +163,20 @@ async def trigger_latency(
             commits.once()
             await asyncio.sleep(0.01)
     return from_latch, from_request
+
+
+async def fired_latency(base: str, count: int, commits: BareCommits) -> list[float]:
+    """Latch -> WebSocket in ms of triggers the arm fires itself (no HTTP request to fire
+    them), each followed by one bare commit."""
+    from_latch = []
+    uri = base.replace("http", "ws") + "/v1/points/stream?rate_hz=1"
+    async with websockets.connect(uri) as ws:
+        while len(from_latch) < count:
+            message = json.loads(await ws.recv())
+            if message["type"] == "trigger":
+                from_latch.append((time.time() - message["host_time"]) * 1e3)
+                commits.once()
+    return from_latch
 
 
 async def stream_rate(base: str, seconds: float) -> float:
@@ -312,6 +359,25 @@ def main() -> None:
                 f"(bar 3x: {'met' if used <= 3 * floor else 'MISSED'})"
             )
             calibration_figures(base, counts, 1 if options.quick else 3)
+        with (
+            emulated_arm(0.05) as pty,
+            daemon(1000, Path(scratch) / "arm", serial=pty) as (
+                base,
+                _,
+            ),
+        ):
+            commits = BareCommits(Path(scratch) / "arm")
+            latch = percentiles(asyncio.run(fired_latency(base, triggers, commits)))
+            commit = percentiles(commits.samples)
+            commits.close()
+            bar = 3 * commit[1] + 2
+            print(f"the emulated arm in its own process, firing every 50 ms ({triggers} triggers)")
+            print(
+                f"  trigger -> WS from latch   p50 {latch[0]:6.2f} ms  p99 {latch[1]:6.2f} ms; "
+                f"bare commit after each p50 {commit[0]:6.2f} ms  p99 {commit[1]:6.2f} ms; "
+                f"latch p99 x{latch[1] / commit[1]:.2f} of it (bar 3x + 2 ms = {bar:.2f} ms: "
+                f"{'met' if latch[1] <= bar else 'MISSED'})"
+            )
         with daemon(10000, Path(scratch) / "10k") as (base, _):
             time.sleep(1.0)
             received, produced = asyncio.run(stream_rate(base, seconds)), arm_rate(base)
