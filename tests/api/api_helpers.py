@@ -64,7 +64,9 @@ def clean_environment(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def start_daemon(tmp: Path, *extra: str) -> RunningDaemon:
     config = tmp / "config.toml"
-    config.write_text('log_level = "WARNING"\n')
+    # The emulator runs in this test process, beside the test's own client and the daemon: on
+    # a machine loaded to twice its cores it can miss its frames for most of a second.
+    config.write_text('log_level = "WARNING"\nstale_timeout_s = 2.5\n')
     data_dir = tmp / "data"
     argv = ["serve", "--config", str(config), "--data-dir", str(data_dir), "--http-port", "0"]
     args = build_parser().parse_args([*argv, *extra])
