@@ -60,7 +60,12 @@ def request_low_latency(port: serial.SerialBase, name: str) -> bool:
 
 
 def _descriptor(port: serial.SerialBase) -> int | None:
-    """The port's file descriptor, if its kind has one to wait on (not ``loop://``)."""
+    """The port's file descriptor, if its kind has one to wait on (not ``loop://``) and reads
+    it plainly (a ``spy://`` port logs in a read of its own, which is kept)."""
+    kind = type(port)
+    owner = next((c for c in kind.__mro__ if "fileno" in vars(c)), None)
+    if owner is None or kind.read is not getattr(owner, "read", None):
+        return None
     try:
         fd = port.fileno()
     except (AttributeError, NotImplementedError, serial.SerialException, OSError):

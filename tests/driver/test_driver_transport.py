@@ -8,6 +8,7 @@ import os
 import pty
 import tty
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 import serial
@@ -99,3 +100,22 @@ def test_a_url_without_a_descriptor_is_read_through_pyserial() -> None:
         assert transport.receive(5.0) == b"\xa5frame"
     finally:
         transport.close()
+
+
+def test_a_spy_url_logs_what_it_receives(tmp_path: Path) -> None:
+    """spy:// logs what passes in its own read: the descriptor is not read around it."""
+    master, slave = pty.openpty()
+    log_file = tmp_path / "spy.txt"
+    try:
+        tty.setraw(slave)
+        transport = Transport(f"spy://{os.ttyname(slave)}?file={log_file}")
+        transport.open()
+        try:
+            os.write(master, b"frame")
+            assert transport.receive(5.0) == b"frame"
+        finally:
+            transport.close()
+    finally:
+        os.close(slave)
+        os.close(master)
+    assert " RX " in log_file.read_text(), "the spy saw the read"
