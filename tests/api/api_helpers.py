@@ -128,16 +128,20 @@ def wait_for_point(
     timeout_s: float = 5.0,
 ) -> dict[str, Any]:
     """The first live point at this pose (and computed with this set, when given)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
+    found: list[dict[str, Any]] = []
+
+    def at_pose() -> bool:
         response = http.get("/v1/points/latest")
-        if response.status_code == 200:
-            point = response.json()
-            fresh = angle_error(point["q_deg"], q_deg) < POSE_TOLERANCE_DEG
-            if fresh and parameter_set_id in (None, point["parameter_set_id"]):
-                return point
-        time.sleep(0.002)
-    raise AssertionError(f"no point at pose {list(q_deg)} within {timeout_s} s")
+        if response.status_code != 200:
+            return False
+        point = response.json()
+        fresh = angle_error(point["q_deg"], q_deg) < POSE_TOLERANCE_DEG
+        if fresh and parameter_set_id in (None, point["parameter_set_id"]):
+            found.append(point)
+        return bool(found)
+
+    poll(at_pose, timeout_s, f"a point at pose {list(q_deg)}")
+    return found[0]
 
 
 def move_to(http: httpx.Client, q_deg: Sequence[float], **wait: Any) -> dict[str, Any]:

@@ -10,13 +10,13 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
 import pytest
 import websockets
+from waiting import wait_for
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 LISTENING = re.compile(r"API listening on http://127\.0\.0\.1:(\d+)/")
@@ -45,15 +45,15 @@ class Served:
         self.base_url = f"http://127.0.0.1:{self._port()}"
 
     def _port(self) -> int:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            match = LISTENING.search(self.log.read_text())
-            if match:
-                return int(match.group(1))
+        def listening() -> re.Match[str] | None:
             if self.process.poll() is not None:
                 raise AssertionError(f"the daemon exited: {self.log.read_text()}")
-            time.sleep(0.05)
-        raise AssertionError("the daemon did not start listening")
+            return LISTENING.search(self.log.read_text())
+
+        wait_for(listening, 60.0, "the daemon to listen")
+        match = listening()
+        assert match is not None
+        return int(match.group(1))
 
     def stop(self) -> None:
         if self.process.poll() is None:

@@ -51,21 +51,25 @@ def test_a_lagging_client_loses_its_oldest_points_never_a_trigger(tmp_path: Path
         async def scenario() -> tuple[list[dict[str, object]], int, int]:
             async with hub.client(0.0) as lagging, hub.client(0.0) as keeping_up:
                 kept: list[str] = []
+                arrived = asyncio.Condition()
 
                 async def read_all() -> None:
                     async for message in keeping_up.messages():
                         assert message is not None
                         kept.append(message.type)
+                        async with arrived:
+                            arrived.notify_all()
 
                 reader = asyncio.create_task(read_all())
-                for i in range(20):
-                    pipeline.publish_points(batch(i * 10_000, 10))
-                    await asyncio.sleep(0)
-                point = batch(999_000, 1).point(0)
-                pipeline.publish_trigger(TriggerEvent(7, 42, point, False))
                 async with asyncio.timeout(30):  # everything reaches the client that reads
-                    while "trigger" not in kept:
-                        await asyncio.sleep(0)
+                    for i in range(20):
+                        pipeline.publish_points(batch(i * 10_000, 10))
+                        async with arrived:  # it keeps up: each batch is read before the next
+                            await arrived.wait_for(lambda i=i: len(kept) >= 10 * (i + 1))
+                    point = batch(999_000, 1).point(0)
+                    pipeline.publish_trigger(TriggerEvent(7, 42, point, False))
+                    async with arrived:
+                        await arrived.wait_for(lambda: "trigger" in kept)
                 keeping_up.close()
                 await reader
                 received = []

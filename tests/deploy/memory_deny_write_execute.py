@@ -117,7 +117,7 @@ def exercise_dependencies() -> None:
         db.executemany("INSERT INTO t VALUES (?)", [(1.0,), (2.0,)])
         assert db.execute("SELECT sum(x) FROM t").fetchone() == (3.0,)
     pydantic.TypeAdapter(list[float]).validate_python(["1.5", 2])
-    asyncio.run(asyncio.sleep(0))
+    asyncio.run(asyncio.to_thread(sum, [1.0, 2.0]))
     prometheus_client.generate_latest()
     assert fastapi.FastAPI and uvicorn.Config and websockets.__version__ and serial.VERSION
 

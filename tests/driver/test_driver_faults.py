@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from driver_rig import wait_for
 
@@ -32,9 +30,10 @@ def test_fault_run_has_no_wrong_pose_and_every_trigger_exactly_once(rig, tmp_pat
         arm, faults=faults, link_path=tmp_path / "aacmm", timing=LinkTiming(stale_timeout_s=0.5)
     )
     fired: list[int] = []
-    end = time.monotonic() + RUN_S
-    while time.monotonic() < end:
-        time.sleep(rng.uniform(0.2, 0.4))
+    end = arm.now() + RUN_S
+    while arm.now() < end:  # a trigger every 0.2-0.4 s of the arm's own clock
+        due = arm.now() + rng.uniform(0.2, 0.4)
+        wait_for(lambda due=due: arm.now() >= due, 30.0, "the arm's clock to move on")
         fired.append(arm.trigger())
     wait_for(
         lambda: sorted(e.event_id for e in r.stored) == fired, 10.0, "every trigger in the store"
