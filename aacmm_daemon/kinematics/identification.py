@@ -36,14 +36,10 @@ from aacmm_daemon.kinematics.block_stack import (
     residual_report,
     states,
 )
+from aacmm_daemon.kinematics.conditioning import check_conditioning, gram_singular_values
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.free_parameters import free_names, model_blocks
-from aacmm_daemon.kinematics.identifiability import (
-    RANK_TOLERANCE,
-    Dependency,
-    check_conditioning,
-    gram_singular_values,
-)
+from aacmm_daemon.kinematics.identifiability import RANK_TOLERANCE, Dependency
 from aacmm_daemon.kinematics.jacobian import column_index
 from aacmm_daemon.kinematics.observation_set import DEFAULT_UNCERTAINTY_MM, ObservationSet
 from aacmm_daemon.kinematics.observations import ObservationBlock, ReferencePoints, minimum_poses

@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 
 from aacmm_daemon.kinematics.artefacts import FixedPointObservation
+from aacmm_daemon.kinematics.conditioning import check_conditioning
 from aacmm_daemon.kinematics.diagnostics import uncertainties
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.forward import probe_points
-from aacmm_daemon.kinematics.identifiability import check_conditioning
 from aacmm_daemon.kinematics.identification import not_converged
 from aacmm_daemon.kinematics.jacobian import INDEX
 from aacmm_daemon.kinematics.parameters import PROBE_NAMES, ParameterSet

@@ -8,12 +8,9 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+from aacmm_daemon.kinematics.conditioning import SENSITIVITY_TOLERANCE
 from aacmm_daemon.kinematics.error_model import model_label
-from aacmm_daemon.kinematics.identifiability import (
-    PREFERENCE_TOLERANCE,
-    RANK_TOLERANCE,
-    SENSITIVITY_TOLERANCE,
-)
+from aacmm_daemon.kinematics.identifiability import PREFERENCE_TOLERANCE, RANK_TOLERANCE
 from aacmm_daemon.kinematics.parameters import ParameterSet, external_unit
 from aacmm_daemon.kinematics.solver import STEP_TOLERANCE_MM
 from aacmm_daemon.kinematics.statistics import STAT_KEYS

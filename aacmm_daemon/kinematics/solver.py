@@ -33,6 +33,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve
 
+from aacmm_daemon.kinematics.conditioning import gram_scales
 from aacmm_daemon.kinematics.jacobian import from_internal, internal_vector
 from aacmm_daemon.kinematics.observations import ResidualBlock
 from aacmm_daemon.kinematics.parameters import ParameterSet
@@ -208,8 +209,7 @@ def solve(
     if isinstance(initial, list):
         initial.clear()
     cost, normal, gradient = current.cost, current.normal, current.gradient
-    diagonal = np.diag(normal)
-    scales = np.where(diagonal > 0.0, np.sqrt(diagonal / rows), 1.0)
+    scales = gram_scales(normal, rows)
     damping, growth, previous = 0.0, 2.0, 0.0
     iterations, evaluations, converged, step_mm = 0, 1, False, math.inf
     budget = 10 * max_iterations

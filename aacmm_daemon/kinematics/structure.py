@@ -39,16 +39,15 @@ from typing import Any
 import numpy as np
 
 from aacmm_daemon.kinematics.block_stack import stack
+from aacmm_daemon.kinematics.conditioning import check_conditioning, reduced_singular_values
 from aacmm_daemon.kinematics.error_model import EXTENSION_NAMES, fixed_term_reason
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.forward import probe_points
 from aacmm_daemon.kinematics.identifiability import (
     Dependency,
     analyse_matrix,
-    check_conditioning,
     column_scales,
     generic_poses,
-    reduced_singular_values,
     reference_jacobian,
     without_rounding,
 )
