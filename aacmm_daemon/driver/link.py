@@ -47,11 +47,12 @@ from aacmm_daemon.driver.statistics import (
 )
 from aacmm_daemon.driver.timing import LinkTiming, Reconnect
 from aacmm_daemon.driver.transport import DEFAULT_BAUDRATE, Transport
-from firmware_protocol import PROTOCOL_MAJOR, IdentifyReply
+from firmware_protocol import PAYLOAD_LENGTH, PROTOCOL_MAJOR, IdentifyReply, MessageType
+from firmware_protocol.messages import FRAME_OVERHEAD
 
 log = logging.getLogger(__name__)
 
-CLOCK_FRAME_BYTES = 15
+CLOCK_FRAME_BYTES = PAYLOAD_LENGTH[MessageType.CLOCK] + FRAME_OVERHEAD
 DEFAULT_TIMING = LinkTiming()
 DEFAULT_RECONNECT = Reconnect()
 

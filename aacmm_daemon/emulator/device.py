@@ -53,13 +53,14 @@ from firmware_protocol import (
     encode_samples,
     is_command,
 )
+from firmware_protocol.messages import FRAME_OVERHEAD
 
 STATUS_PERIOD_S = 1.0
 IDLE_EXPIRY_S = 0.05
 """SPEC section 6 idle rule: a partial command with no byte for this long is given up."""
-SAMPLE_FRAME_BYTES = PAYLOAD_LENGTH[MessageType.SAMPLE] + 6
-EVENT_FRAME_BYTES = PAYLOAD_LENGTH[MessageType.PROBE_EVENT] + 6
-ANSWER_FRAME_BYTES = PAYLOAD_LENGTH[MessageType.NAK] + 6
+SAMPLE_FRAME_BYTES = PAYLOAD_LENGTH[MessageType.SAMPLE] + FRAME_OVERHEAD
+EVENT_FRAME_BYTES = PAYLOAD_LENGTH[MessageType.PROBE_EVENT] + FRAME_OVERHEAD
+ANSWER_FRAME_BYTES = PAYLOAD_LENGTH[MessageType.NAK] + FRAME_OVERHEAD
 NON_SAMPLE_ROOM = 16 * MAX_FRAME
 """Bytes of non-SAMPLE frames held beyond the caller's budget: 16 of the largest frame."""
 COMMAND_BACKLOG = 64
