@@ -127,7 +127,7 @@ class StreamKeeper:
         self._dispatch(Batch(records, others), received_at)
 
     def flush(self) -> None:
-        """Decode what is held now: the connection ends, and nothing more will join it."""
+        """Decode what is held now: its time is up, or the connection ends."""
         if self._held:
             self._decode(self._last_data_at)
 
@@ -138,8 +138,8 @@ class StreamKeeper:
         return min(self.flush_at, self._last_data_at + self.protocol.timing.idle_s)
 
     def expire(self, now: float) -> None:
-        if now >= self.expiry() and self._held:
-            self._decode(self._last_data_at)  # what is held may complete the partial frame
+        if now >= self.expiry():
+            self.flush()  # what is held may complete the partial frame
         if self.decoder.pending and now >= self._last_data_at + self.protocol.timing.idle_s:
             self._dispatch(self.decoder.expire_batch(), now)
 

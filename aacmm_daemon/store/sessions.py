@@ -203,14 +203,12 @@ def add_trigger(
     """A probe trigger's point into the newest open session, found in the same transaction
     (no session can close in between); with none open, the trigger is noted as delivered.
     Returns the stored point (None: no session) and how many points are new."""
-    row = conn.execute(
-        "SELECT id FROM sessions WHERE closed_at IS NULL ORDER BY id DESC LIMIT 1"
-    ).fetchone()
-    if row is None:
+    session = open_session(conn)
+    if session is None:
         if record.boot_id is not None and record.event_id is not None:
             note_delivered(conn, record.boot_id, record.event_id, record.arm_serial or "")
         return None, 0
-    stored, new = add_points(conn, clock, int(row[0]), [record])
+    stored, new = add_points(conn, clock, session.id, [record])
     return stored[0], new
 
 

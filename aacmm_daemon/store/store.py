@@ -226,16 +226,6 @@ class Store(History):
             boots.record_boot, self._clock, boot, t0, values.text("serial", serial, empty=True)
         )
 
-    def record_delivery(self, boot_id: int, event_id: int, serial: str) -> None:
-        """Durably note a probe trigger delivered without being stored (no session was open),
-        so a restarted daemon does not ask the arm for it again."""
-        self._db.write(
-            boots.note_delivered,
-            values.integer("boot_id", boot_id),
-            values.integer("event_id", event_id),
-            values.text("serial", serial, empty=True),
-        )
-
     def known_boots(self) -> dict[BootKey, BootRecord]:
         """{(serial, boot_id): (T0 ticks, highest stored trigger id)}, None where unknown: what
         the link needs at start-up to own every event of a boot from its first contact on,

@@ -69,8 +69,11 @@ def test_bad_boot_records_are_refused(
 def test_triggers_delivered_without_a_session_or_deleted_stay_delivered(
     store: Store, make_record: Callable[..., PointRecord]
 ) -> None:
+    def trigger(event_id: int) -> PointRecord:
+        return make_record(source="trigger", event_id=event_id, boot_id=1, arm_serial="A")
+
     store.record_boot(1, 50, "A")
-    store.record_delivery(1, 4, "A")
+    assert store.add_trigger(trigger(4)) is None, "no session is open"
     assert store.known_boots() == {("A", 1): (50, 4)}
     session = store.create_session("s")
     record = make_record(source="trigger", event_id=6, boot_id=1, arm_serial="A")
@@ -78,5 +81,6 @@ def test_triggers_delivered_without_a_session_or_deleted_stay_delivered(
     assert store.known_boots() == {("A", 1): (50, 6)}
     assert store.delete_point(session.id, point.id)
     assert store.known_boots() == {("A", 1): (50, 6)}, "a deleted mis-trigger must not be replayed"
-    store.record_delivery(1, 2, "A")
+    store.close_session(session.id)
+    assert store.add_trigger(trigger(2)) is None
     assert store.known_boots() == {("A", 1): (50, 6)}, "the high-water mark never goes down"
