@@ -185,8 +185,8 @@ class Daemon:
             store = Store(Path(settings.data_dir) / STORE_FILE)
             stack.callback(store.close)
             capture = CaptureService(store, max_age_s=max(1.0, 4 * settings.stale_timeout_s))
-            # Triggers are stored on a thread of their own, and announced once committed.
-            pipeline = PointPipeline(trigger_sink=capture.record_trigger, background=True)
+            # A trigger is committed by the store's writer, which then announces it.
+            pipeline = PointPipeline(trigger_sink=capture.record_trigger)
             stack.callback(pipeline.close)
             model = CompensationModel()  # the active set: the link reads it, the service swaps it
             model.temperatures.configure(

@@ -4,7 +4,8 @@ The reader thread publishes; the API's event loop drains. Publishing never block
 subscriber: a subscriber that falls behind loses its oldest live points (counted), never an
 event. A probe trigger reaches persistence before anyone is told about it, and where it was
 stored (what the sink returns) travels with it; if persistence fails the trigger waits, in
-order, and is offered again later.
+order, and is offered again later. One trigger is with the sink at a time, so triggers are
+stored and announced in the order they were published.
 """
 
 from __future__ import annotations
@@ -15,13 +16,14 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
+from concurrent.futures import Future
 
 from aacmm_daemon.driver.points import ButtonChange, Point, PointBatch, StoredAt, TriggerEvent
 
 log = logging.getLogger(__name__)
 
 Item = PointBatch | TriggerEvent | ButtonChange
-TriggerSink = Callable[[TriggerEvent], StoredAt | None]
+TriggerSink = Callable[[TriggerEvent], "StoredAt | Future[StoredAt | None] | None"]
 
 SINK_RETRY_S = 0.1
 SINK_RETRY_MAX_S = 5.0
@@ -111,16 +113,21 @@ class PointPipeline:
         trigger_sink: TriggerSink | None = None,
         *,
         clock: Callable[[], float] = time.monotonic,
-        background: bool = False,
     ) -> None:
-        """``background``: the sink runs on a thread of its own, so the reader thread never
-        waits for a commit (the daemon's choice); otherwise on the publishing thread."""
+        """A sink that answers at once runs on the publishing thread; one that answers with a
+        Future (the daemon's: the store's writer completes it after the commit) lets the
+        reader thread go on, and the trigger is announced from the thread that completes it."""
         self._sink = trigger_sink
         self._clock = clock
-        self._flushing = threading.Lock()
-        self._work = threading.Event()
+        self._lock = threading.Lock()
+        self._chain = threading.Lock()
+        self._settled_cv = threading.Condition()
+        self._runner: int | None = None
+        self._again = False
+        self._offered: TriggerEvent | None = None
+        self._answer: _Answer | None = None
+        self._timer: threading.Timer | None = None
         self._closed = False
-        self._worker: threading.Thread | None = None
         self._subscribers: tuple[Subscription, ...] = ()
         self._subscribe_lock = threading.Lock()
         self._latest: PointBatch | None = None
@@ -129,7 +136,6 @@ class PointPipeline:
         self._fresh = threading.Condition()
         self._waiters = 0
         self._pending: deque[TriggerEvent] = deque()
-        self._publish_lock = threading.Lock()
         self._retry_at = 0.0
         self._retry_s = SINK_RETRY_S
         self.points_published = 0
@@ -137,11 +143,6 @@ class PointPipeline:
         self.sink_failures = 0
         self.notify_errors = 0
         self.subscriber_drops = 0
-        if background and trigger_sink is not None:
-            self._worker = threading.Thread(
-                target=self._persist, name="aacmm-triggers", daemon=True
-            )
-            self._worker.start()
 
     # -- consumers ---------------------------------------------------------------------------
     def latest(self) -> Point | None:
@@ -219,71 +220,131 @@ class PointPipeline:
 
     def publish_trigger(self, event: TriggerEvent) -> None:
         """Persist, then announce; behind any trigger still waiting for the sink."""
-        with self._publish_lock:
+        with self._lock:
             self._pending.append(event)
-            due = len(self._pending) == 1 or self._clock() >= self._retry_at
-        if due:
-            self._offer()
+        self._advance()
 
     def service(self) -> None:
-        """Offer waiting triggers to the sink again once their retry is due."""
-        if self._pending and self._clock() >= self._retry_at:
-            self._offer()
+        """Offer waiting triggers to the sink again once their retry is due (the retry timer
+        does too; this takes its turn behind a chain already running, so when it returns, what
+        was due has been offered)."""
+        if self._pending:
+            self._advance()
 
-    def close(self, timeout: float = 10.0) -> None:
-        """Stop the background sink thread once what is pending is stored (or fails again)."""
-        self._closed = True
-        self._work.set()
-        if self._worker is not None:
-            self._worker.join(timeout)
+    def close(self, timeout: float = 10.0) -> bool:
+        """Let the trigger with the sink settle (and those behind it, unless one fails), with
+        no retry after this; False if it was still unsettled after ``timeout`` seconds."""
+        with self._lock:
+            self._closed = True
+            timer, self._timer = self._timer, None
+        if timer is not None:
+            timer.cancel()
 
-    def _offer(self) -> None:
-        if self._worker is not None:
-            self._work.set()
-        else:
-            self._flush()
+        def settled() -> bool:
+            return self._offered is None and (not self._pending or self._clock() < self._retry_at)
 
-    def _persist(self) -> None:
-        """The background sink thread: store and announce as triggers come."""
-        while True:
-            wait = None if not self._pending else max(0.0, self._retry_at - self._clock())
-            self._work.wait(wait)
-            self._work.clear()
-            if self._pending and self._clock() >= self._retry_at:
-                self._flush()
-            if self._closed:
+        with self._settled_cv:
+            return self._settled_cv.wait_for(settled, timeout)
+
+    def _advance(self) -> None:
+        """Run the trigger chain until it waits for the sink. One thread runs it at a time
+        (another waits its turn: a step never blocks on I/O unless the sink itself does); an
+        answer that comes on the running thread (a sink answering at once, a Future already
+        done) is taken up by the same loop, not by recursion."""
+        me = threading.get_ident()
+        with self._lock:
+            if self._runner == me:
+                self._again = True
                 return
+        with self._chain:
+            with self._lock:
+                self._runner, self._again = me, True
+            try:
+                while True:
+                    with self._lock:
+                        if not self._again:
+                            return
+                        self._again = False
+                    self._step()
+            finally:
+                with self._lock:
+                    self._runner = None
 
-    def _flush(self) -> None:
-        """Offer the waiting triggers to the sink in order, each outside the publish lock (the
-        reader thread never waits for a commit); announce each once it is stored."""
-        with self._flushing:
-            while True:
-                with self._publish_lock:
-                    if not self._pending:
-                        return
-                    event = self._pending[0]
-                if self._sink is not None:
-                    try:
-                        stored = self._sink(event)
-                    except Exception:
-                        with self._publish_lock:
-                            self.sink_failures += 1
-                            self._retry_at = self._clock() + self._retry_s
-                            log.exception(
-                                "storing probe trigger %d failed; %d trigger(s) held, retrying "
-                                "in %.1f s",
-                                event.event_id,
-                                len(self._pending),
-                                self._retry_s,
-                            )
-                            self._retry_s = min(2 * self._retry_s, SINK_RETRY_MAX_S)
-                        return
-                    if isinstance(stored, StoredAt):
-                        event = dataclasses.replace(event, stored=stored)
-                with self._publish_lock:
-                    self._pending.popleft()
-                    self._retry_s = SINK_RETRY_S
-                    self.triggers_delivered += 1
-                for sub in self._subscribers:
-                    sub._push(event)
+    def _step(self) -> None:
+        """Take up the sink's answer, if one came, then offer the oldest waiting trigger."""
+        with self._lock:
+            answer, self._answer = self._answer, None
+            event = self._offered
+        if answer is not None and event is not None:
+            self._settle(event, answer)
+        with self._lock:
+            if self._offered is not None or not self._pending or self._clock() < self._retry_at:
+                return
+            event = self._offered = self._pending[0]
+        try:
+            outcome = None if self._sink is None else self._sink(event)
+        except Exception as exc:
+            self._settle(event, _Answer(None, exc))
+            return
+        if isinstance(outcome, Future):
+            outcome.add_done_callback(self._answered)
+            return
+        self._settle(event, _Answer(outcome))
+        with self._lock:
+            self._again = True
+
+    def _answered(self, future: Future[StoredAt | None]) -> None:
+        """A Future sink's answer, on whichever thread completed it (the store's writer)."""
+        error = future.exception()
+        answer = _Answer(None if error is not None else future.result(), error)
+        with self._lock:
+            self._answer = answer
+        self._advance()
+
+    def _settle(self, event: TriggerEvent, answer: _Answer) -> None:
+        """Announce a stored trigger, or hold it (and those behind it) for a later retry."""
+        if answer.error is not None:
+            with self._lock:
+                self._offered = None
+                self.sink_failures += 1
+                self._retry_at = self._clock() + self._retry_s
+                delay, self._retry_s = self._retry_s, min(2 * self._retry_s, SINK_RETRY_MAX_S)
+                if self._timer is not None:
+                    self._timer.cancel()
+                self._timer = None
+                if not self._closed:
+                    self._timer = threading.Timer(delay, self._advance)
+                    self._timer.daemon = True
+                    self._timer.start()
+                held = len(self._pending)
+            log.error(
+                "storing probe trigger %d failed; %d trigger(s) held, retrying in %.1f s",
+                event.event_id,
+                held,
+                delay,
+                exc_info=answer.error,
+            )
+            self._notify_settled()
+            return
+        if isinstance(answer.stored, StoredAt):
+            event = dataclasses.replace(event, stored=answer.stored)
+        for sub in self._subscribers:
+            sub._push(event)
+        with self._lock:
+            self._pending.popleft()
+            self._offered = None
+            self._retry_s = SINK_RETRY_S
+            self.triggers_delivered += 1
+        self._notify_settled()
+
+    def _notify_settled(self) -> None:
+        with self._settled_cv:
+            self._settled_cv.notify_all()
+
+
+@dataclasses.dataclass(frozen=True)
+class _Answer:
+    """What the sink said about the offered trigger: where it was stored, or why not."""
+
+    stored: StoredAt | None
+    error: BaseException | None = None

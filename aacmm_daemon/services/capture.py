@@ -1,8 +1,8 @@
 """Putting points into sessions: every probe trigger, and on-demand captures of the live pose.
 
-`record_trigger` is the pipeline's trigger sink. It returns only after the point is committed
-to the newest open session, so a trigger a client has seen on the stream is already on disk,
-and it returns where the point went, which the pipeline hands on with the event.
+`record_trigger` is the pipeline's trigger sink. Its Future is done only once the point is
+committed to the newest open session, so a trigger a client has seen on the stream is already
+on disk, and it holds where the point went, which the pipeline hands on with the event.
 """
 
 from __future__ import annotations
@@ -11,12 +11,13 @@ import logging
 import threading
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from aacmm_daemon.driver.points import StoredAt
 from aacmm_daemon.services.errors import NoLivePointError
-from aacmm_daemon.store import PointRecord, Store, StoredPoint, StoreError
+from aacmm_daemon.store import PointRecord, Store, StoredPoint, StoreError, then
 
 if TYPE_CHECKING:
     from aacmm_daemon.driver import Point, TriggerEvent
@@ -86,11 +87,12 @@ class CaptureService:
         self.temperatures: Callable[[], Sequence[float | None] | None] = lambda: None
         """The arm's latest temperatures, stamped on every stored point (the daemon sets it)."""
 
-    def record_trigger(self, event: TriggerEvent) -> StoredAt:
+    def record_trigger(self, event: TriggerEvent) -> Future[StoredAt]:
         """Trigger sink: store the event's point in the open session before it is announced.
 
         One transaction finds the open session and stores the point, or notes the trigger
-        delivered when none is open. A store failure propagates: the pipeline then holds the
+        delivered when none is open. The Future is done once that is committed, on the
+        store's writer thread. A store failure is its exception: the pipeline then holds the
         trigger and offers it again, so no trigger is lost while the disk is full or busy.
         """
         record = point_record(
@@ -102,11 +104,22 @@ class CaptureService:
             arm_serial=event.serial,
         )
         try:
-            point = self._store.add_trigger(record)
+            job = self._store.add_trigger(record)
         except StoreError:
-            with self._lock:
-                self._failures += 1
+            self._count_failure()
             raise
+        job.add_done_callback(self._note_failure)
+        return then(job, self._stored_at)
+
+    def _note_failure(self, job: Future[StoredPoint | None]) -> None:
+        if isinstance(job.exception(), StoreError):
+            self._count_failure()
+
+    def _count_failure(self) -> None:
+        with self._lock:
+            self._failures += 1
+
+    def _stored_at(self, point: StoredPoint | None) -> StoredAt:
         stored = StoredAt(None, None) if point is None else StoredAt(point.session_id, point.id)
         with self._lock:
             if stored.point_id is None:

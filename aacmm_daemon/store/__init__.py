@@ -1,5 +1,6 @@
 """SQLite persistence: one owner thread, versioned migrations, durable synchronous writes."""
 
+from aacmm_daemon.store.database import then
 from aacmm_daemon.store.errors import (
     ConflictError,
     InvalidRecordError,
@@ -41,4 +42,5 @@ __all__ = [
     "StoreFullError",
     "StoredPoint",
     "VerificationRecord",
+    "then",
 ]

@@ -30,6 +30,7 @@ from aacmm_daemon.store.migrations import Migration, migrate
 
 P = ParamSpec("P")
 T = TypeVar("T")
+U = TypeVar("U")
 
 BATCH_LIMIT = 64
 
@@ -59,6 +60,21 @@ class _Job:
 
 
 _STOP = object()
+
+
+def then(future: Future[T], fn: Callable[[T], U]) -> Future[U]:
+    """A Future of ``fn(result)``, done when ``future`` is (with its exception, or fn's), on
+    the thread that completes ``future``: a write's follow-up without a thread that waits."""
+    chained: Future[U] = Future()
+
+    def settle(done: Future[T]) -> None:
+        try:
+            chained.set_result(fn(done.result()))
+        except BaseException as exc:
+            chained.set_exception(exc)
+
+    future.add_done_callback(settle)
+    return chained
 
 
 def translate(exc: Exception) -> Exception:
@@ -133,14 +149,21 @@ class Database:
         self, fn: Callable[Concatenate[sqlite3.Connection, P], T], *args: P.args, **kwargs: P.kwargs
     ) -> T:
         """Run `fn(connection, ...)` on the reader thread and return its result."""
-        return self._submit(_Job(fn, args, kwargs, write=False), self._reads)
+        return self._enqueue(_Job(fn, args, kwargs, write=False), self._reads).result()
 
     def write(
         self, fn: Callable[Concatenate[sqlite3.Connection, P], T], *args: P.args, **kwargs: P.kwargs
     ) -> T:
         """Like `read`, on the writer thread; returns once the transaction holding the write has
         committed."""
-        return self._submit(_Job(fn, args, kwargs, write=True), self._queue)
+        return self.submit_write(fn, *args, **kwargs).result()
+
+    def submit_write(
+        self, fn: Callable[Concatenate[sqlite3.Connection, P], T], *args: P.args, **kwargs: P.kwargs
+    ) -> Future[T]:
+        """`write` without waiting: the Future is done once the write has committed (its
+        callbacks then run on the writer thread)."""
+        return self._enqueue(_Job(fn, args, kwargs, write=True), self._queue)
 
     def stats(self) -> DatabaseStats:
         return DatabaseStats(
@@ -165,12 +188,12 @@ class Database:
             if thread is not None and thread is not threading.current_thread():
                 thread.join()
 
-    def _submit(self, job: _Job, jobs: queue.SimpleQueue[_Job | object]) -> Any:
+    def _enqueue(self, job: _Job, jobs: queue.SimpleQueue[_Job | object]) -> Future[Any]:
         with self._lock:
             if self._closed:
                 raise StoreClosedError(f"the store {self.path} is closed")
             jobs.put(job)
-        return job.future.result()
+        return job.future
 
     def _open(self) -> sqlite3.Connection:
         """A connection of the thread that calls this (autocommit; rows by column name)."""
@@ -279,11 +302,14 @@ class Database:
         outcomes: list[tuple[_Job, Any, Exception | None]] = []
         try:
             conn.execute("BEGIN IMMEDIATE" if writing else "BEGIN")
+            alone = len(batch) == 1
             for job in batch:
-                outcomes.append(self._run_job(conn, job))
-            started = time.perf_counter()
-            conn.execute("COMMIT")
-            commit_ms = (time.perf_counter() - started) * 1000.0
+                outcomes.append(self._run_job(conn, job, alone))
+            committed = conn.in_transaction  # not when the one job failed and rolled back
+            if committed:
+                started = time.perf_counter()
+                conn.execute("COMMIT")
+                commit_ms = (time.perf_counter() - started) * 1000.0
         except sqlite3.Error as exc:
             if conn.in_transaction:
                 conn.execute("ROLLBACK")
@@ -297,7 +323,7 @@ class Database:
             for job in batch:
                 job.future.set_exception(error)
             return
-        if writing:
+        if writing and committed:
             self._full = False
             self._commits += 1
             self._last_commit_ms = commit_ms
@@ -312,18 +338,27 @@ class Database:
                     self._writes += 1
                 job.future.set_result(value)
 
-    def _run_job(self, conn: sqlite3.Connection, job: _Job) -> tuple[_Job, Any, Exception | None]:
-        """One job inside its own savepoint; a lost transaction escapes to fail the batch."""
-        conn.execute("SAVEPOINT job")
+    def _run_job(
+        self, conn: sqlite3.Connection, job: _Job, alone: bool
+    ) -> tuple[_Job, Any, Exception | None]:
+        """One job inside its own savepoint, or, ``alone`` in its transaction, inside that (a
+        trigger's commit waits for two statements fewer); a lost transaction escapes to fail
+        the batch."""
+        if not alone:
+            conn.execute("SAVEPOINT job")
         try:
             value = job.fn(conn, *job.args, **job.kwargs)
         except Exception as exc:
             if not conn.in_transaction:
                 raise sqlite3.OperationalError(f"SQLite aborted the transaction: {exc}") from exc
-            conn.execute("ROLLBACK TO job")
-            conn.execute("RELEASE job")
+            if alone:
+                conn.execute("ROLLBACK")
+            else:
+                conn.execute("ROLLBACK TO job")
+                conn.execute("RELEASE job")
             return job, None, translate(exc)
-        conn.execute("RELEASE job")
+        if not alone:
+            conn.execute("RELEASE job")
         return job, value, None
 
     def _note_full(self) -> None:

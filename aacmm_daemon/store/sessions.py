@@ -96,11 +96,11 @@ def list_sessions(conn: sqlite3.Connection, after: int = 0, limit: int = -1) -> 
     return [_session(row) for row in rows]  # type: ignore[misc]
 
 
+_NEWEST_OPEN = "FROM sessions WHERE closed_at IS NULL ORDER BY id DESC LIMIT 1"
+
+
 def open_session(conn: sqlite3.Connection) -> Session | None:
-    rows = conn.execute(
-        f"SELECT {_SESSION_COLUMNS} FROM sessions WHERE closed_at IS NULL ORDER BY id DESC LIMIT 1"
-    )
-    return _session(rows.fetchone())
+    return _session(conn.execute(f"SELECT {_SESSION_COLUMNS} {_NEWEST_OPEN}").fetchone())
 
 
 def close_session(conn: sqlite3.Connection, clock: Clock, session_id: int) -> Session | None:
@@ -203,13 +203,16 @@ def add_trigger(
     """A probe trigger's point into the newest open session, found in the same transaction
     (no session can close in between); with none open, the trigger is noted as delivered.
     Returns the stored point (None: no session) and how many points are new."""
-    session = open_session(conn)
-    if session is None:
+    row = conn.execute(f"SELECT id {_NEWEST_OPEN}").fetchone()
+    if row is None:
         if record.boot_id is not None and record.event_id is not None:
             note_delivered(conn, record.boot_id, record.event_id, record.arm_serial or "")
         return None, 0
-    stored, new = add_points(conn, clock, session.id, [record])
-    return stored[0], new
+    # The fewest statements: a trigger's commit is on the way to its announcement.
+    existing = _existing(conn, row["id"], record)
+    if existing is not None:
+        return existing, 0
+    return _insert(conn, row["id"], record, clock()), 1
 
 
 def list_points(

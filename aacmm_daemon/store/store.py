@@ -1,12 +1,13 @@
 """`Store`: the daemon's persistence, a thread-safe facade over the owner-thread database.
 
-Every method blocks until the owner thread has answered, and every write method returns
-only after its transaction has committed with `synchronous=FULL`: a point whose `add_point`
-returned survives a crash of the process. Arguments are checked here, in the caller's
-thread, so the queue only ever carries well-formed work (a calibration's report, which names
-the parameter set its transaction adds, is checked in that transaction). From asyncio code,
-call the methods through a thread (FastAPI runs plain `def` routes in its pool already).
-Parameter sets, calibrations and verifications are `History`'s methods (store/history.py).
+Every method but `add_trigger` (which answers with a Future) blocks until the owner thread
+has answered, and every write method returns only after its transaction has committed with
+`synchronous=FULL`: a point whose `add_point` returned survives a crash of the process.
+Arguments are checked here, in the caller's thread, so the queue only ever carries well-formed
+work (a calibration's report, which names the parameter set its transaction adds, is checked
+in that transaction). From asyncio code, call the methods through a thread (FastAPI runs plain
+`def` routes in its pool already). Parameter sets, calibrations and verifications are
+`History`'s methods (store/history.py).
 """
 
 from __future__ import annotations
@@ -14,13 +15,14 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import Future
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
 from aacmm_daemon.store import boots, probes, sessions, values
 from aacmm_daemon.store.boots import BootKey, BootRecord
-from aacmm_daemon.store.database import Database
+from aacmm_daemon.store.database import Database, then
 from aacmm_daemon.store.errors import InvalidRecordError
 from aacmm_daemon.store.health import APPLICATION_ID
 from aacmm_daemon.store.history import History
@@ -182,12 +184,18 @@ class Store(History):
         self._count(points=new)
         return stored
 
-    def add_trigger(self, record: PointRecord | Mapping[str, Any]) -> StoredPoint | None:
+    def add_trigger(self, record: PointRecord | Mapping[str, Any]) -> Future[StoredPoint | None]:
         """Store a probe trigger's point in the open session in one durable transaction, or,
-        with no session open, note the trigger delivered; the stored point, or None."""
-        stored, new = self._db.write(sessions.add_trigger, self._clock, PointRecord.coerce(record))
-        self._count(points=new)
-        return stored
+        with no session open, note the trigger delivered. The one write that does not wait:
+        the Future is done (on the writer thread) once committed, with the stored point or
+        None, so the trigger can be announced from there without a thread waiting for it."""
+
+        def counted(outcome: tuple[StoredPoint | None, int]) -> StoredPoint | None:
+            self._count(points=outcome[1])
+            return outcome[0]
+
+        job = self._db.submit_write(sessions.add_trigger, self._clock, PointRecord.coerce(record))
+        return then(job, counted)
 
     def points(
         self, session_id: int, after: int = 0, limit: int | None = None

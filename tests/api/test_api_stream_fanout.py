@@ -120,9 +120,12 @@ def test_points_due_at_once_go_in_one_message_and_events_keep_their_place(
     tmp_path: Path,
 ) -> None:
     """A full-rate WebSocket client gets each run of due points as one "points" message, a
-    lone point as a "point" message, and triggers alone, between the runs they came between."""
+    lone point as a "point" message, and triggers alone, between the runs they came between.
+    The sink waits for the commit here, so each trigger is queued where it was published (the
+    daemon's does not: a trigger is queued once committed, behind the points read meanwhile)."""
     with Store(tmp_path / "store.sqlite3") as store:
-        pipeline = PointPipeline(trigger_sink=CaptureService(store).record_trigger)
+        capture = CaptureService(store)
+        pipeline = PointPipeline(trigger_sink=lambda event: capture.record_trigger(event).result())
         hub = StreamHub(pipeline)
         long_run = MAX_BATCH_POINTS + 1
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+from concurrent.futures import Future
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from aacmm_daemon.driver import (
     Point,
     PointBatch,
     PointPipeline,
+    StoredAt,
     TriggerEvent,
 )
 from aacmm_daemon.kinematics import ParameterSet, paper_truth
@@ -135,6 +137,88 @@ def test_a_failing_sink_holds_triggers_in_order_and_retries_later() -> None:
     assert stored == [1, 2]
     assert [item.event_id for item in sub.drain()] == [1, 2]
     assert pipeline.pending_triggers == 0 and pipeline.triggers_delivered == 2
+
+
+def test_a_future_sink_holds_each_trigger_until_its_commit_and_keeps_the_order() -> None:
+    """The daemon's sink answers with a Future (done on the store's writer thread): nothing is
+    announced before it is done, one trigger is with the sink at a time, and where it was
+    stored travels with the event."""
+    offered: list[tuple[int, Future[StoredAt | None]]] = []
+
+    def sink(event: TriggerEvent) -> Future[StoredAt | None]:
+        offered.append((event.event_id, Future()))
+        return offered[-1][1]
+
+    pipeline = PointPipeline(trigger_sink=sink)
+    sub = pipeline.subscribe()
+    pipeline.publish_trigger(make_trigger(1))
+    pipeline.publish_trigger(make_trigger(2))
+    assert [event_id for event_id, _ in offered] == [1], "the second waits for the first"
+    assert sub.drain() == [] and pipeline.pending_triggers == 2
+    done = threading.Thread(target=offered[0][1].set_result, args=(StoredAt(3, 9),))
+    done.start()
+    done.join()
+    assert [(e.event_id, e.stored) for e in sub.drain()] == [(1, StoredAt(3, 9))]
+    assert [event_id for event_id, _ in offered] == [1, 2]
+    offered[1][1].set_result(None)
+    assert [(e.event_id, e.stored) for e in sub.drain()] == [(2, None)]
+    assert pipeline.pending_triggers == 0 and pipeline.triggers_delivered == 2
+    assert pipeline.close(timeout=5.0)
+
+
+def test_a_failed_future_holds_the_triggers_and_the_retry_offers_them_again() -> None:
+    now = [0.0]
+    offered: list[Future[StoredAt | None]] = []
+
+    def sink(event: TriggerEvent) -> Future[StoredAt | None]:
+        offered.append(Future())
+        return offered[-1]
+
+    pipeline = PointPipeline(trigger_sink=sink, clock=lambda: now[0])
+    sub = pipeline.subscribe()
+    pipeline.publish_trigger(make_trigger(1))
+    pipeline.publish_trigger(make_trigger(2))
+    offered[0].set_exception(OSError("disk full"))
+    assert pipeline.sink_failures == 1 and pipeline.pending_triggers == 2
+    pipeline.service()
+    assert len(offered) == 1, "no retry before the retry time"
+    now[0] = 1.0
+    pipeline.service()
+    assert len(offered) == 2
+    offered[1].set_result(None)
+    offered[2].set_result(None)
+    assert [e.event_id for e in sub.drain()] == [1, 2]
+    assert pipeline.pending_triggers == 0
+
+
+def test_answers_that_come_at_once_do_not_recurse() -> None:
+    """Thousands of held triggers offered to a sink whose Futures are already done (and to one
+    that answers at once) go through one loop, not one stack frame each."""
+    for answer in (lambda: _done(StoredAt(None, None)), lambda: None):
+        pipeline = PointPipeline(trigger_sink=lambda event, answer=answer: answer())
+        sub = pipeline.subscribe()
+        for event_id in range(1, 5001):
+            pipeline._pending.append(make_trigger(event_id))
+        pipeline.service()
+        assert [e.event_id for e in sub.drain()] == list(range(1, 5001))
+
+
+def _done(stored: StoredAt) -> Future[StoredAt | None]:
+    future: Future[StoredAt | None] = Future()
+    future.set_result(stored)
+    return future
+
+
+def test_close_waits_for_the_trigger_with_the_sink() -> None:
+    answer: Future[StoredAt | None] = Future()
+    pipeline = PointPipeline(trigger_sink=lambda event: answer)
+    pipeline.publish_trigger(make_trigger(1))
+    assert not pipeline.close(timeout=0.05), "still with the sink"
+    closing = threading.Thread(target=pipeline.close, kwargs={"timeout": 30.0})
+    closing.start()
+    answer.set_result(None)
+    closing.join()
+    assert pipeline.triggers_delivered == 1
 
 
 def test_a_subscriber_that_never_drains_does_not_block_or_grow() -> None:

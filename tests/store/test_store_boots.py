@@ -73,7 +73,7 @@ def test_triggers_delivered_without_a_session_or_deleted_stay_delivered(
         return make_record(source="trigger", event_id=event_id, boot_id=1, arm_serial="A")
 
     store.record_boot(1, 50, "A")
-    assert store.add_trigger(trigger(4)) is None, "no session is open"
+    assert store.add_trigger(trigger(4)).result() is None, "no session is open"
     assert store.known_boots() == {("A", 1): (50, 4)}
     session = store.create_session("s")
     record = make_record(source="trigger", event_id=6, boot_id=1, arm_serial="A")
@@ -82,5 +82,5 @@ def test_triggers_delivered_without_a_session_or_deleted_stay_delivered(
     assert store.delete_point(session.id, point.id)
     assert store.known_boots() == {("A", 1): (50, 6)}, "a deleted mis-trigger must not be replayed"
     store.close_session(session.id)
-    assert store.add_trigger(trigger(2)) is None
+    assert store.add_trigger(trigger(2)).result() is None
     assert store.known_boots() == {("A", 1): (50, 6)}, "the high-water mark never goes down"

@@ -144,14 +144,14 @@ def test_a_trigger_goes_to_the_open_session_or_is_noted_delivered(
     def trigger(event_id: int) -> PointRecord:
         return make_record(source="trigger", event_id=event_id, boot_id=7, arm_serial="ARM")
 
-    assert store.add_trigger(trigger(4)) is None, "no session is open"
+    assert store.add_trigger(trigger(4)).result() is None, "no session is open"
     assert tuple(store.known_boots()[("ARM", 7)]) == (1000, 4), "but the trigger is delivered"
     store.create_session("closed")
     store.close_session(1)
     session = store.create_session("open")
-    stored = store.add_trigger(trigger(5))
+    stored = store.add_trigger(trigger(5)).result()
     assert stored is not None and stored.session_id == session.id
-    assert store.add_trigger(trigger(5)) == stored, "a redelivered trigger is stored once"
+    assert store.add_trigger(trigger(5)).result() == stored, "a redelivered trigger is stored once"
     assert store.points(session.id) == [stored] and store.stats()["points"] == 1
 
 

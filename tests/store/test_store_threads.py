@@ -94,6 +94,20 @@ def test_queued_writes_share_a_commit_and_a_failure_stays_alone(db_path: Path) -
     database.close()
 
 
+def test_a_job_alone_in_its_transaction_fails_alone_and_the_next_commits(db_path: Path) -> None:
+    """A lone job runs without a savepoint: its failure rolls the transaction back, keeps the
+    job's own error, and leaves nothing half-written for the next transaction."""
+    database = Database(db_path, SCHEMA)
+    with pytest.raises(Boom, match="job 7 failed after writing"):
+        database.write(_insert_then_fail, 7)
+    stats = database.stats()
+    assert (stats.writes, stats.commits, stats.failed_jobs) == (0, 0, 1)
+    assert database.submit_write(_insert, 8).result() == 8
+    assert database.read(_values) == [8]
+    assert database.stats().commits == 1
+    database.close()
+
+
 def test_sqlite_errors_become_store_errors(db_path: Path) -> None:
     database = Database(db_path, SCHEMA)
     database.write(_insert, 1)
