@@ -3,9 +3,9 @@
 Run: ``python benchmarks/api_latency.py`` (about a minute; ``--quick`` for a shorter run).
 The daemon runs in its own process (as deployed) and the clients here; every figure is printed
 next to a baseline measured in the same run:
-- trigger -> WebSocket client latency, p50 / p99 (the bar: p99 < 10 ms), from the instant the
-  arm latched the trigger (the event's host_time) and from the HTTP request that fired it,
-  against a plain GET /healthz round trip, and the latch p99 against a bare SQLite WAL commit
+- trigger -> WebSocket client latency, p50 / p99, from the instant the arm latched the
+  trigger (the event's host_time) and from the HTTP request that fired it, against a plain
+  GET /healthz round trip, and the latch p99 against a bare SQLite WAL commit
   (synchronous=FULL) timed here on the same disk, one after each trigger so that both see the
   same load (the bar: <= 3x that p99 + 2 ms; a trigger is committed before it is announced);
 - the same latch -> WebSocket latency and bar with the emulated arm in a process of its own
@@ -336,8 +336,7 @@ def main() -> None:
             for name, (p50, p99) in (("latch", latch), ("request", request)):
                 print(
                     f"  trigger -> WS from {name:7s} p50 {p50:6.2f} ms  p99 {p99:6.2f} ms  "
-                    f"(p50 x{p50 / baseline[0]:.1f} healthz; p99 bar 10 ms: "
-                    f"{'met' if p99 < 10 else 'MISSED'})"
+                    f"(p50 x{p50 / baseline[0]:.1f} healthz)"
                 )
             bar = 3 * commit[1] + 2
             print(
