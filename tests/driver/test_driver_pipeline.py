@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import threading
 from concurrent.futures import Future
+from pathlib import Path
 
 import numpy as np
 import pytest
+from waiting import wait_for
 
 from aacmm_daemon.driver import (
     ButtonChange,
@@ -18,6 +20,8 @@ from aacmm_daemon.driver import (
     TriggerEvent,
 )
 from aacmm_daemon.kinematics import ParameterSet, paper_truth
+from aacmm_daemon.services import CaptureService
+from aacmm_daemon.store import Store
 
 
 def make_batch(first_seq: int, n: int, parameter_set_id: int = 0) -> PointBatch:
@@ -207,6 +211,38 @@ def _done(stored: StoredAt) -> Future[StoredAt | None]:
     future: Future[StoredAt | None] = Future()
     future.set_result(stored)
     return future
+
+
+def test_triggers_a_full_store_refuses_are_stored_by_the_retry_timer_in_order(
+    tmp_path: Path,
+) -> None:
+    """The daemon's wiring on a real store: commits fail once the database may not grow (as on
+    a full disk); the triggers are held, and once it may grow again the retry timer stores and
+    announces every one, once and in order, without the reader thread calling service()."""
+    with Store(tmp_path / "store.sqlite3") as store:
+        session = store.create_session("full disk")
+        capture = CaptureService(store)
+        pipeline = PointPipeline(trigger_sink=capture.record_trigger)
+        sub = pipeline.subscribe()
+        pages = store._db.read(lambda conn: conn.execute("PRAGMA page_count").fetchone()[0])
+        _limit_pages(store, pages)
+        for event_id in range(1, 101):
+            pipeline.publish_trigger(make_trigger(event_id))
+        wait_for(lambda: pipeline.sink_failures >= 1, 30.0, "a commit refused")
+        assert pipeline.pending_triggers > 0
+        _limit_pages(store, 1 << 30)
+        wait_for(lambda: pipeline.triggers_delivered == 100, 60.0, "every trigger stored")
+        announced = [item for item in sub.drain() if isinstance(item, TriggerEvent)]
+        assert [e.event_id for e in announced] == list(range(1, 101))
+        stored = store.points(session.id)
+        assert stored is not None and [p.event_id for p in stored] == list(range(1, 101))
+        assert [e.stored.point_id for e in announced if e.stored] == [p.id for p in stored]
+        assert pipeline.close(timeout=30.0)
+
+
+def _limit_pages(store: Store, pages: int) -> None:
+    """SQLite's own size limit gives the same SQLITE_FULL as a full disk."""
+    store._db.write(lambda conn: conn.execute(f"PRAGMA max_page_count = {pages}").fetchone())
 
 
 def test_close_waits_for_the_trigger_with_the_sink() -> None:
