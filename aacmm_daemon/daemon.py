@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import logging
 import shutil
 import signal
@@ -61,8 +62,8 @@ LISTEN_BACKLOG = 2048
 thousand connects must not overflow it, or clients wait a whole SYN retransmit (1 s)."""
 WS_MAX_MESSAGE_BYTES = 64 * 1024  # clients only ever send small control messages
 GIL_SWITCH_INTERVAL_S = 0.0005
-"""A trigger crosses four threads (reader, trigger sink, store writer, event loop; five with
-the emulator), each woken by I/O and then waiting for the GIL while another one computes.
+"""A trigger crosses three threads (reader, store writer, event loop; four with the
+emulator), each woken by I/O and then waiting for the GIL while another one computes.
 Python's default of 5 ms bounds each such wait; 0.5 ms took trigger -> WebSocket from about
 5.0/9.0 ms to 4.1-4.3/7.5-8.6 ms (p50/p99) with the in-process emulator at 1 kHz."""
 
@@ -230,6 +231,12 @@ class Daemon:
             self._context.connections = self._connection_gate()
             watchdog = notification.Watchdog(self._healthy)
             stack.callback(watchdog.stop)
+            # The import-time heap (FastAPI, pydantic, numpy, scipy) lives as long as the
+            # daemon: frozen, a full collection no longer walks it (about 110 ms a time, which
+            # stalled whatever thread it came on: a trigger, a calibration, the stream).
+            gc.collect()
+            gc.freeze()
+            stack.callback(gc.unfreeze)
             with asyncio.Runner(loop_factory=event_loop_factory(settings.uvloop)) as runner:
                 runner.run(self._serve(sock, watchdog))
             log.info("stopping: closing the arm link and the store")
