@@ -12,9 +12,10 @@ deliberately not a foreign key: a captured point must never be lost because of i
 from __future__ import annotations
 
 import sqlite3
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from aacmm_daemon.store.backfills import binary_points
 from aacmm_daemon.store.errors import StoreError
 
 
@@ -23,6 +24,8 @@ class Migration:
     version: int
     description: str
     statements: tuple[str, ...]
+    backfill: Callable[[sqlite3.Connection], None] | None = None
+    """Run after the statements, in the same transaction: data SQL alone cannot convert."""
 
 
 MIGRATIONS: tuple[Migration, ...] = (
@@ -164,6 +167,15 @@ MIGRATIONS: tuple[Migration, ...] = (
                 WHERE event_id IS NOT NULL""",
         ),
     ),
+    Migration(
+        6,
+        "points: joint angles and reference as little-endian float64 BLOBs, for calibrations",
+        (
+            "ALTER TABLE points ADD COLUMN q_f64 BLOB",
+            "ALTER TABLE points ADD COLUMN reference_f64 BLOB",
+        ),
+        binary_points,
+    ),
 )
 
 
@@ -190,6 +202,8 @@ def migrate(conn: sqlite3.Connection, migrations: Sequence[Migration] = MIGRATIO
         try:
             for statement in migration.statements:
                 conn.execute(statement)
+            if migration.backfill is not None:
+                migration.backfill(conn)
             conn.execute(f"PRAGMA user_version = {migration.version:d}")
             conn.execute("COMMIT")
         except BaseException as exc:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import operator
+import struct
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -55,6 +56,12 @@ def _items(name: str, value: Any, length: int | None, what: str) -> Sequence[Any
 def vector(name: str, value: Any, length: int) -> tuple[float, ...]:
     items = _items(name, value, length, "numbers")
     return tuple(real(f"{name}[{i}]", item) for i, item in enumerate(items))
+
+
+def float64le(numbers: Sequence[float]) -> bytes:
+    """Checked numbers as little-endian float64, the store's binary column format: a query
+    reads a whole session's worth with one `numpy.frombuffer`, not a JSON parse per point."""
+    return struct.pack(f"<{len(numbers)}d", *numbers)
 
 
 def integers(name: str, value: Any, length: int | None = None) -> tuple[int, ...]:

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import sqlite3
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from aacmm_daemon.store import Store, StoreError
@@ -145,3 +147,53 @@ def test_a_version_2_file_keeps_its_boots_named_by_their_serial(db_path: Path) -
         assert store.known_boots() == {("AACMM-1", 77): (500, 4)}
         [point] = store.points(1)
         assert point.arm_serial == "AACMM-1"
+
+
+def _version_5_point(conn: sqlite3.Connection, q_deg: str, reference_mm: str | None) -> None:
+    conn.execute(
+        """INSERT INTO points (session_id, source, seq, counts, q_deg, device_time_us,
+               host_time, x_mm, y_mm, z_mm, parameter_set_id, reference_mm, created)
+           VALUES (1, 'manual', 0, '[0,0,0,0,0,0]', ?, 5, 2.0, 1.0, 2.0, 3.0, 1, ?, 2.0)""",
+        (q_deg, reference_mm),
+    )
+
+
+def test_a_version_5_file_gets_its_points_in_binary_with_the_same_numbers(db_path: Path) -> None:
+    """Schema 6 adds float64 copies of the joint angles and references, backfilled from the
+    JSON: a calibration reads the numbers it read before, bit for bit."""
+    q_rows = [
+        [0.1, -0.0, 1e-300, 179.999, -180.0, 5e-324],
+        [0, 1, 2, 3, 4, 5],
+        [10.0, -20.5, 30.25, 0.0, 179.999, -45.0],
+    ]
+    references = [[812.5, -12.25, 0.30000000000000004], None, [1e-13, 0.0, -1.5]]
+    db_path.parent.mkdir(parents=True)
+    with sqlite3.connect(db_path, isolation_level=None) as conn:
+        assert migrate(conn, MIGRATIONS[:5]) == 5
+        conn.execute("INSERT INTO sessions (name, kind, created) VALUES ('old', 'reference', 1.0)")
+        for q, reference in zip(q_rows, references, strict=True):
+            _version_5_point(
+                conn, json.dumps(q), None if reference is None else json.dumps(reference)
+            )
+    with Store(db_path) as store:
+        assert store.schema_version == latest_version()
+        _, points = store.calibration_session(1)
+        assert points.q_deg.tolist() == q_rows
+        assert [list(p.q_deg) for p in store.points(1)] == q_rows
+        assert points.referenced.tolist() == [True, False, True]
+        assert points.reference_mm[[0, 2]].tolist() == [references[0], references[2]]
+        assert np.isnan(points.reference_mm[1]).all()
+        assert np.signbit(points.q_deg[0, 1]), "-0.0 stays negative zero"
+
+
+def test_a_damaged_old_point_fails_the_calibration_read_as_before(db_path: Path) -> None:
+    db_path.parent.mkdir(parents=True)
+    with sqlite3.connect(db_path, isolation_level=None) as conn:
+        assert migrate(conn, MIGRATIONS[:5]) == 5
+        conn.execute("INSERT INTO sessions (name, kind, created) VALUES ('old', 'reference', 1.0)")
+        _version_5_point(conn, "[1, 2, 3, 4, 5, 6]", "[1, 2, 3]")
+        _version_5_point(conn, "[1, 2, 3]", None)
+    with Store(db_path) as store:
+        assert len(store.points(1)) == 2, "the points themselves still read back"
+        with pytest.raises(StoreError, match="damaged"):
+            store.calibration_session(1)

@@ -1,0 +1,55 @@
+"""Data conversions of schema migrations that SQL alone cannot make.
+
+Each runs inside its migration's transaction, after the migration's statements: the file is
+either fully converted at the new version or left untouched at the previous one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sqlite3
+
+from aacmm_daemon.store.values import float64le
+
+BATCH_ROWS = 5_000
+"""Points converted per query: bounded memory on a database of millions of points."""
+
+
+def _packed(text: str | None, width: int) -> bytes | None:
+    """The JSON array `text` of `width` finite numbers as float64 bytes; None if it is not one."""
+    try:
+        numbers = json.loads(text) if text is not None else None
+    except ValueError:
+        return None
+    if not isinstance(numbers, list) or len(numbers) != width:
+        return None
+    if not all(
+        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in numbers
+    ):
+        return None
+    return float64le(numbers)
+
+
+def binary_points(conn: sqlite3.Connection) -> None:
+    """`q_f64` and `reference_f64` of the points stored before schema 6, from their JSON.
+
+    A point whose JSON is not what the store writes keeps a NULL `q_f64`: a calibration on its
+    session then reports the database as damaged, as it did when it parsed the JSON itself.
+    """
+    after = 0
+    while True:
+        rows = conn.execute(
+            "SELECT id, q_deg, reference_mm FROM points WHERE id > ? ORDER BY id LIMIT ?",
+            (after, BATCH_ROWS),
+        ).fetchall()
+        if not rows:
+            return
+        converted = []
+        for point_id, q_deg, reference_mm in rows:
+            q = _packed(q_deg, 6)
+            reference = None if reference_mm is None else _packed(reference_mm, 3)
+            if q is not None and (reference_mm is None or reference is not None):
+                converted.append((q, reference, point_id))
+        conn.executemany("UPDATE points SET q_f64 = ?, reference_f64 = ? WHERE id = ?", converted)
+        after = rows[-1][0]
