@@ -176,6 +176,11 @@ MIGRATIONS: tuple[Migration, ...] = (
         ),
         binary_points,
     ),
+    Migration(
+        7,
+        "calibrations: the report's per-point entries as columns of numbers (report_points.py)",
+        ("ALTER TABLE calibrations ADD COLUMN points BLOB",),
+    ),
 )
 
 

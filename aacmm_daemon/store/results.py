@@ -11,12 +11,26 @@ import sqlite3
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+from aacmm_daemon.store import report_points
 from aacmm_daemon.store.errors import MissingRecordError
 from aacmm_daemon.store.parameter_sets import add_parameter_set, require_parameter_set
 from aacmm_daemon.store.records import CalibrationRecord, ParameterRecord, VerificationRecord
 from aacmm_daemon.store.values import dump_report, load_json, mapping
 
 Clock = Callable[[], float]
+
+_HELD: dict[str, Any] = {"points": []}
+"""What the JSON holds in place of points stored as columns (keeping the key's position)."""
+
+_CALIBRATION_COLUMNS = "id, report, points, created, parameter_set_id"
+
+
+def _report(text: str | bytes, points: bytes | None) -> dict[str, Any]:
+    """A stored report as it was given: its JSON, with its points put back if held apart."""
+    report = load_json(text)
+    if points is not None:
+        report["points"] = report_points.decode(points)
+    return report
 
 
 def _require_sessions(conn: sqlite3.Connection, session_ids: Sequence[int]) -> None:
@@ -32,15 +46,17 @@ def _insert_calibration(
     session_ids: Sequence[int],
     validation_session_ids: Sequence[int],
     parameter_set_id: int | None,
+    points: bytes | None = None,
 ) -> int:
     """The new calibration's id; the set it produced is linked back if it names no calibration.
 
     A report given as UTF-8 bytes is stored as TEXT all the same (the database is UTF-8).
+    `points`, when given, are the report's `points` as columns (report_points.py).
     """
     cursor = conn.execute(
-        """INSERT INTO calibrations (report, created, parameter_set_id)
-           VALUES (CAST(? AS TEXT), ?, ?)""",
-        (report, created, parameter_set_id),
+        """INSERT INTO calibrations (report, created, parameter_set_id, points)
+           VALUES (CAST(? AS TEXT), ?, ?, ?)""",
+        (report, created, parameter_set_id, points),
     )
     calibration_id = int(cursor.lastrowid or 0)
     conn.executemany(
@@ -94,14 +110,15 @@ def add_calibration_with_set(
     _require_sessions(conn, [*session_ids, *validation_session_ids])
     produced = add_parameter_set(conn, clock, parameters, "calibration", notes, None)
     document = mapping("report", report(produced.id))
-    text, as_given = dump_report("report", document)
+    points = report_points.encode(document.get("points"))
+    text, as_given = dump_report("report", document if points is None else {**document, **_HELD})
     created = clock()
     calibration_id = _insert_calibration(
-        conn, created, text, session_ids, validation_session_ids, produced.id
+        conn, created, text, session_ids, validation_session_ids, produced.id, points
     )
     calibration = CalibrationRecord(
         id=calibration_id,
-        report=document if as_given else load_json(text),
+        report=document if as_given else _report(text, points),
         created=created,
         parameter_set_id=produced.id,
         session_ids=tuple(session_ids),
@@ -118,7 +135,7 @@ def _calibration(conn: sqlite3.Connection, row: sqlite3.Row) -> CalibrationRecor
     ).fetchall()
     return CalibrationRecord(
         id=row["id"],
-        report=load_json(row["report"]),
+        report=_report(row["report"], row["points"]),
         created=row["created"],
         parameter_set_id=row["parameter_set_id"],
         session_ids=tuple(link["session_id"] for link in links if link["role"] == "fit"),
@@ -130,7 +147,7 @@ def _calibration(conn: sqlite3.Connection, row: sqlite3.Row) -> CalibrationRecor
 
 def get_calibration(conn: sqlite3.Connection, calibration_id: int) -> CalibrationRecord | None:
     row = conn.execute(
-        "SELECT id, report, created, parameter_set_id FROM calibrations WHERE id = ?",
+        f"SELECT {_CALIBRATION_COLUMNS} FROM calibrations WHERE id = ?",
         (calibration_id,),
     ).fetchone()
     return None if row is None else _calibration(conn, row)
@@ -140,8 +157,7 @@ def list_calibrations(
     conn: sqlite3.Connection, after: int = 0, limit: int = -1
 ) -> list[CalibrationRecord]:
     rows = conn.execute(
-        "SELECT id, report, created, parameter_set_id FROM calibrations WHERE id > ? "
-        "ORDER BY id LIMIT ?",
+        f"SELECT {_CALIBRATION_COLUMNS} FROM calibrations WHERE id > ? ORDER BY id LIMIT ?",
         (after, limit),
     )
     return [_calibration(conn, row) for row in rows.fetchall()]
