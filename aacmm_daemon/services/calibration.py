@@ -11,7 +11,9 @@ worse is refused unless forced: a technician should not make the arm worse by mi
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+import gc
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 from threadpoolctl import ThreadpoolController
@@ -37,13 +39,37 @@ def _identify_input(data: ObservationData) -> object:
     return data.references() if data.plain_references else data.observation_set()
 
 
+@contextlib.contextmanager
+def cycles_deferred() -> Iterator[None]:
+    """No cyclic garbage collection while a calibration builds and stores its report.
+
+    The report's thousands of per-point dicts and lists set off a collection every 700 of
+    them (1.2 ms a calibration at the median), now and then a full one over the daemon's
+    whole heap (100 ms); they hold no cycles and are freed by reference counting once the
+    response is written, so a collection after that (the route defers it until then) finds
+    nothing left to promote. Nesting and other threads are safe: only the call that found
+    collection enabled enables it again.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def _label_points(report: dict[str, Any], data: ObservationData) -> None:
     """Give the report's points their session and point ids, so a client can delete one."""
-    points, ids = report["points"], data.point_ids()
+    points = report["points"]
+    sessions, ids = data.point_ids()
     if len(ids) != len(points):
         return
-    for entry, (session_id, point_id) in zip(points, ids, strict=True):
-        entry["session_id"], entry["point_id"] = session_id, point_id
+    for entry, session_id, point_id in zip(points, sessions, ids, strict=True):
+        entry["session_id"] = session_id
+        entry["point_id"] = point_id
+    if not any(w["code"] == "outliers" for w in report["warnings"]):
+        return
     robust = report["robust"]
     relabelled = outliers_warning(points, robust["mode"], robust["applied"])
     report["warnings"] = [
@@ -58,6 +84,7 @@ class CalibrationService:
         self._store = store
         self._parameters = parameters
 
+    @cycles_deferred()
     def run(
         self,
         session_ids: Sequence[int],

@@ -138,16 +138,17 @@ class ObservationData:
             u is not None for u in self.reference_uncertainty_mm
         )
 
-    def point_ids(self) -> list[tuple[int, int]]:
-        """(session id, point id) of every point in the order the report's `points` lists them:
-        reference points, then seat touches, then sphere points."""
-        return [
-            (c.session_id, point)
+    def point_ids(self) -> tuple[list[int], list[int]]:
+        """Session ids and point ids of every point, in the order the report's `points` lists
+        them: reference points, then seat touches, then sphere points."""
+        ordered = [
+            c
             for observation in ("reference_points", "fixed_point", "sphere")
             for c in self.contributions
             if c.observation == observation
-            for point in c.point_ids
         ]
+        sessions = [s for c in ordered for s in itertools.repeat(c.session_id, len(c.point_ids))]
+        return sessions, [point for c in ordered for point in c.point_ids]
 
     def consistency_rms_mm(self, parameters: ParameterSet) -> float:
         """Pooled rms (mm) of every residual the data defines without knowing the artefacts'

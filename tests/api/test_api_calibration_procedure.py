@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Sequence
 
 import httpx
 import numpy as np
 from api_helpers import POSE_TOLERANCE_DEG, angle_error, distance, move_to, truth
+
+from aacmm_daemon.services.calibration import cycles_deferred
 
 CALIBRATION_POSES = 50
 VALIDATION_POSES = 20
@@ -75,6 +78,7 @@ def test_capture_calibrate_activate_refuse_and_roll_back(http: httpx.Client) -> 
     assert max(before) > 1.0 and max(validation_before) > 1.0
 
     report = calibrate(http, session_id, validation_id)
+    assert gc.isenabled(), "the daemon (in this process) collects cycles again after a POST"
     assert report["session_id"] == session_id
     assert report["validation_session_id"] == validation_id
     assert report["nominal_parameter_set_id"] == nominal_id
@@ -142,3 +146,20 @@ def test_bad_calibration_input_is_a_422_with_the_reason(http: httpx.Client) -> N
         assert http.post("/v1/calibrations", json=body).status_code == 422
     missing = http.post("/v1/calibrations", json={"session_id": 10**9})
     assert missing.status_code == 404
+
+
+def test_cycle_collection_is_deferred_and_restored_as_found() -> None:
+    assert gc.isenabled()
+    with cycles_deferred():
+        assert not gc.isenabled()
+        with cycles_deferred():
+            assert not gc.isenabled()
+        assert not gc.isenabled(), "an inner window leaves the outer one deferred"
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        with cycles_deferred():
+            pass
+        assert not gc.isenabled(), "collection disabled by someone else stays disabled"
+    finally:
+        gc.enable()

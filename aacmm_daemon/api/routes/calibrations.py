@@ -19,6 +19,7 @@ from aacmm_daemon.api.models.calibrations import (
 from aacmm_daemon.api.models.parameters import ParameterRecordModel
 from aacmm_daemon.api.pagination import PageQuery, PathId
 from aacmm_daemon.api.problems import Problem
+from aacmm_daemon.services.calibration import cycles_deferred
 from aacmm_daemon.store import CalibrationRecord
 
 router = APIRouter(prefix="/v1/calibrations", tags=["calibration"])
@@ -80,7 +81,12 @@ async def calibrate(body: CalibrationRequest, request: Request, context: Context
         temperatures_c=body.temperatures_c,
     )
     limiter = request.app.state.calibration_limiter
-    return await anyio.to_thread.run_sync(lambda: report_response(run(), 201), limiter=limiter)
+
+    def respond() -> Response:
+        with cycles_deferred():  # until the report is written and freed (see its docstring)
+            return report_response(run(), 201)
+
+    return await anyio.to_thread.run_sync(respond, limiter=limiter)
 
 
 @router.get("", response_model=CalibrationList)
