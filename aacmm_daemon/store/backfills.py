@@ -10,14 +10,14 @@ import json
 import math
 import sqlite3
 
-from aacmm_daemon.store.values import float64le
+from aacmm_daemon.store.values import NO_REFERENCE, float64le
 
 BATCH_ROWS = 5_000
 """Points converted per query: bounded memory on a database of millions of points."""
 
 
-def _packed(text: str | None, width: int) -> bytes | None:
-    """The JSON array `text` of `width` finite numbers as float64 bytes; None if it is not one."""
+def _numbers(text: str | None, width: int) -> list[float] | None:
+    """The JSON array `text` of `width` finite numbers; None if it is not one."""
     try:
         numbers = json.loads(text) if text is not None else None
     except ValueError:
@@ -28,14 +28,14 @@ def _packed(text: str | None, width: int) -> bytes | None:
         isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in numbers
     ):
         return None
-    return float64le(numbers)
+    return [float(v) for v in numbers]
 
 
 def binary_points(conn: sqlite3.Connection) -> None:
-    """`q_f64` and `reference_f64` of the points stored before schema 6, from their JSON.
+    """`calibration_f64` of the points stored before schema 6, from their JSON columns.
 
-    A point whose JSON is not what the store writes keeps a NULL `q_f64`: a calibration on its
-    session then reports the database as damaged, as it did when it parsed the JSON itself.
+    A point whose JSON is not what the store writes keeps a NULL: a calibration on its session
+    then reports the database as damaged, as it did when it parsed the JSON itself.
     """
     after = 0
     while True:
@@ -47,9 +47,9 @@ def binary_points(conn: sqlite3.Connection) -> None:
             return
         converted = []
         for point_id, q_deg, reference_mm in rows:
-            q = _packed(q_deg, 6)
-            reference = None if reference_mm is None else _packed(reference_mm, 3)
-            if q is not None and (reference_mm is None or reference is not None):
-                converted.append((q, reference, point_id))
-        conn.executemany("UPDATE points SET q_f64 = ?, reference_f64 = ? WHERE id = ?", converted)
+            q = _numbers(q_deg, 6)
+            reference = NO_REFERENCE if reference_mm is None else _numbers(reference_mm, 3)
+            if q is not None and reference is not None:
+                converted.append((float64le((*q, *reference)), point_id))
+        conn.executemany("UPDATE points SET calibration_f64 = ? WHERE id = ?", converted)
         after = rows[-1][0]

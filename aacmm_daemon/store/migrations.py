@@ -169,11 +169,8 @@ MIGRATIONS: tuple[Migration, ...] = (
     ),
     Migration(
         6,
-        "points: joint angles and reference as little-endian float64 BLOBs, for calibrations",
-        (
-            "ALTER TABLE points ADD COLUMN q_f64 BLOB",
-            "ALTER TABLE points ADD COLUMN reference_f64 BLOB",
-        ),
+        "points: joint angles and reference as one float64 BLOB, what a calibration reads",
+        ("ALTER TABLE points ADD COLUMN calibration_f64 BLOB",),
         binary_points,
     ),
     Migration(

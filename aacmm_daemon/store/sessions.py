@@ -8,7 +8,6 @@ returns the point already stored, even when the session has been closed since.
 from __future__ import annotations
 
 import dataclasses
-import math
 import sqlite3
 from collections.abc import Callable, Sequence
 
@@ -17,7 +16,7 @@ import numpy as np
 from aacmm_daemon.store.boots import note_delivered
 from aacmm_daemon.store.errors import ConflictError, MissingRecordError, StoreError
 from aacmm_daemon.store.records import CalibrationPoints, PointRecord, Session, StoredPoint
-from aacmm_daemon.store.values import dump_json, float64le, load_json
+from aacmm_daemon.store.values import calibration_f64, dump_json, load_json
 
 Clock = Callable[[], float]
 
@@ -142,9 +141,8 @@ def _insert(
     cursor = conn.execute(
         """INSERT INTO points (session_id, source, event_id, boot_id, seq, counts, q_deg,
                device_time_us, host_time, x_mm, y_mm, z_mm, parameter_set_id, flags,
-               reference_mm, note, created, ijk, temperatures_c, arm_serial, q_f64,
-               reference_f64)
-           VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)""",
+               reference_mm, note, created, ijk, temperatures_c, arm_serial, calibration_f64)
+           VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)""",
         (
             session_id,
             record.source,
@@ -168,8 +166,7 @@ def _insert(
             if record.temperatures_c is None
             else dump_json("temperatures_c", record.temperatures_c),
             record.arm_serial,
-            float64le(record.q_deg),
-            None if record.reference_mm is None else float64le(record.reference_mm),
+            calibration_f64(record.q_deg, record.reference_mm),
         ),
     )
     fields = {name: getattr(record, name) for name in _RECORD_FIELDS}
@@ -229,24 +226,24 @@ def list_points(
 
 
 _CALIBRATION_QUERY = """SELECT count(*), group_concat(id),
-        CAST(group_concat(q_f64, '') AS BLOB),
-        CAST(group_concat(coalesce(reference_f64, ?), '') AS BLOB),
+        CAST(group_concat(calibration_f64, '') AS BLOB),
         group_concat(CASE WHEN temperatures_c IS NOT NULL THEN id END), group_concat(temperatures_c)
     FROM points WHERE session_id = ?"""
-"""A session's points as one row: the float64 columns concatenated (group_concat copies the
-bytes as they are), so one `frombuffer` per column instead of Python objects per point (a
-2,000-point session: 1 ms, not 14; JSON text parsed as one array took 3). Every column is
-aggregated in the same pass, so in the same order (the index's: by id, which is checked);
-temperatures (group_concat skips NULLs) come with the ids of the points that have them."""
-
-_NO_REFERENCE = float64le((math.nan,) * 3)
+"""A session's points as one row: their binary columns concatenated (group_concat copies the
+bytes as they are), so one `frombuffer` instead of Python objects per point (a 2,000-point
+session: 0.7 ms, not 14; JSON text parsed as one array took 3). Every column is aggregated in
+the same pass, so in the same order (the index's: by id, which is checked); temperatures
+(group_concat skips NULLs) come with the ids of the points that have them."""
 
 
-def _numbers(packed: bytes | None, width: int, count: int) -> np.ndarray:
-    """(count, width) floats from concatenated float64 rows (a copy: frombuffer's is read-only)."""
-    if packed is None or len(packed) != 8 * width * count:
-        raise StoreError(f"stored points do not all have {width} values: the database is damaged")
-    return np.frombuffer(packed, dtype="<f8").reshape(count, width).astype(float)
+def _numbers(packed: bytes | None, count: int) -> np.ndarray:
+    """(count, 9) floats, joint angles then reference, from concatenated binary columns (a
+    read-only view of the bytes: take contiguous copies of its parts)."""
+    if packed is None or len(packed) != 8 * 9 * count:
+        raise StoreError(
+            "stored points do not all have their joint angles: the database is damaged"
+        )
+    return np.frombuffer(packed, dtype="<f8").reshape(count, 9)
 
 
 def calibration_session(
@@ -258,9 +255,7 @@ def calibration_session(
 
 def _calibration_points(conn: sqlite3.Connection, session_id: int) -> CalibrationPoints:
     """Only what a calibration reads of a session's points, in capture order."""
-    count, ids, q, references, warm_ids, warm = conn.execute(
-        _CALIBRATION_QUERY, (_NO_REFERENCE, session_id)
-    ).fetchone()
+    count, ids, packed, warm_ids, warm = conn.execute(_CALIBRATION_QUERY, (session_id,)).fetchone()
     if count == 0:
         return CalibrationPoints((), np.empty((0, 6)), np.empty((0, 3)), np.empty(0, dtype=bool))
     point_ids: list[int] = load_json(f"[{ids}]")
@@ -269,10 +264,11 @@ def _calibration_points(conn: sqlite3.Connection, session_id: int) -> Calibratio
         if warm_ids is None
         else dict(zip(load_json(f"[{warm_ids}]"), load_json(f"[{warm}]"), strict=True))
     )
-    reference_mm = _numbers(references, 3, count)
+    numbers = _numbers(packed, count)
+    reference_mm = np.ascontiguousarray(numbers[:, 6:], dtype=float)
     points = CalibrationPoints(
         ids=tuple(point_ids),
-        q_deg=_numbers(q, 6, count),
+        q_deg=np.ascontiguousarray(numbers[:, :6], dtype=float),
         reference_mm=reference_mm,
         referenced=~np.isnan(reference_mm).any(axis=1),
         temperatures_c=(

@@ -64,6 +64,15 @@ def float64le(numbers: Sequence[float]) -> bytes:
     return struct.pack(f"<{len(numbers)}d", *numbers)
 
 
+NO_REFERENCE = (math.nan,) * 3
+"""The reference of a point without one, in the binary column (JSON has null)."""
+
+
+def calibration_f64(q_deg: Sequence[float], reference_mm: Sequence[float] | None) -> bytes:
+    """A point's binary column: its 6 joint angles, then its reference (NaN: none)."""
+    return float64le((*q_deg, *(NO_REFERENCE if reference_mm is None else reference_mm)))
+
+
 def integers(name: str, value: Any, length: int | None = None) -> tuple[int, ...]:
     items = _items(name, value, length, "integers")
     return tuple(integer(f"{name}[{i}]", item) for i, item in enumerate(items))
