@@ -10,10 +10,10 @@ identify() includes everything its report needs (robust check, full covariance, 
 workspace error, variance components, warnings). `service` is the 2,000-point calibration as
 POST /v1/calibrations runs it in its worker thread (CalibrationService.run on a real SQLite
 store: load the points, identify, store the set and the report), reported against identify()
-alone, and the time to write its response body (as the route does, against FastAPI's
-validation through the response model). Figures: best-of-k wall time (interleaved), the
-ratios, the validation error each reaches, and peak traced memory (tracemalloc, in separate
-runs so it does not slow the timed ones).
+alone, the time to write its response body (as the route does, against FastAPI's
+validation through the response model), its commit and reading the stored report back.
+Figures: best-of-k wall time (interleaved), the ratios, the validation error each reaches, and
+peak traced memory (tracemalloc, in separate runs so it does not slow the timed ones).
 
     python benchmarks/identification_speed.py
 """
@@ -26,6 +26,7 @@ import tempfile
 import timeit
 import tracemalloc
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -52,7 +53,7 @@ from aacmm_daemon.kinematics.jacobian import (
 )
 from aacmm_daemon.services.calibration import CalibrationService
 from aacmm_daemon.services.parameters import ParameterService
-from aacmm_daemon.store import Store
+from aacmm_daemon.store import CalibrationRecord, Store
 
 SIZES = (50, 2_000, 10_000)
 SERVICE_POSES = 2_000
@@ -97,8 +98,10 @@ def lm_analytic(nominal: ParameterSet, q_deg: np.ndarray, reference: np.ndarray)
     return from_internal(nominal, vector(fit.x))
 
 
-def service_run(nominal: ParameterSet, q_deg: np.ndarray, reference: np.ndarray) -> Callable:
-    """A calibration as the POST runs it, on a real store holding the points."""
+def service_run(
+    nominal: ParameterSet, q_deg: np.ndarray, reference: np.ndarray
+) -> tuple[Callable[[], CalibrationRecord], Store]:
+    """A calibration as the POST runs it, on a real store holding the points; and the store."""
     folder = Path(tempfile.mkdtemp(prefix="aacmm-bench-"))
     store = Store(folder / "bench.sqlite3")
     parameters = ParameterService(store, CompensationModel(parameters=nominal))
@@ -122,7 +125,7 @@ def service_run(nominal: ParameterSet, q_deg: np.ndarray, reference: np.ndarray)
     ]
     store.add_points_many(session.id, records)
     service = CalibrationService(store, parameters)
-    return lambda: service.run([session.id])
+    return lambda: service.run([session.id]), store
 
 
 def response_bodies(record: object, repeats: int) -> tuple[float, float]:
@@ -191,7 +194,7 @@ def main() -> None:
             f"{peak_mib(ours):>13.1f} {peak_mib(theirs):>12.1f}"
         )
         if n == SERVICE_POSES:
-            run = service_run(nominal, q, ref)
+            run, store = service_run(nominal, q, ref)
             pairs = [
                 (timeit.timeit(run, number=1), timeit.timeit(ours, number=1))
                 for _ in range(SERVICE_REPEATS)
@@ -202,11 +205,21 @@ def main() -> None:
                 f"{t_service * 1e3:.1f} ms against identify() {t_alone * 1e3:.1f} ms: "
                 f"{t_service / t_alone:.2f}x ({(t_service - t_alone) * 1e3:.1f} ms around it)"
             )
-            model_ms, written_ms = response_bodies(run(), SERVICE_REPEATS)
+            record = run()
+            commit_ms = store.stats()["last_commit_ms"]
+            model_ms, written_ms = response_bodies(record, SERVICE_REPEATS)
             print(
                 f"  its response body: {written_ms:.1f} ms as the route writes it, against "
                 f"{model_ms:.1f} ms through the response model ({model_ms / written_ms:.1f}x); "
                 f"service + body {(t_service * 1e3 + written_ms) / (t_alone * 1e3):.2f}x identify()"
+            )
+            read_s = min(
+                timeit.timeit(partial(store.calibration, record.id), number=1)
+                for _ in range(SERVICE_REPEATS)
+            )
+            print(
+                f"  its commit (durable, synchronous=FULL): {commit_ms:.1f} ms; reading the "
+                f"report back (GET /v1/calibrations/{{id}}, before the body): {read_s * 1e3:.1f} ms"
             )
 
 

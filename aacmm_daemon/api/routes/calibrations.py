@@ -100,7 +100,8 @@ def list_calibrations(context: Context, request: Request, page: PageQuery) -> ob
 @router.get("/{calibration_id}", response_model=CalibrationReport, responses=NOT_FOUND)
 def get_calibration(calibration_id: PathId, context: Context) -> object:
     """One calibration report: identified parameters, residuals before and after (mm)."""
-    return report_response(context.calibrations.record(calibration_id))
+    with cycles_deferred():  # thousands of per-point dicts, freed once written
+        return report_response(context.calibrations.record(calibration_id))
 
 
 @router.post(
