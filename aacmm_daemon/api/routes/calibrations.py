@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from functools import partial
-from typing import Annotated
+from typing import Annotated, Any
 
 import anyio.to_thread
+import orjson
 import pydantic_core
 from fastapi import APIRouter, Query, Request, Response
 
@@ -27,18 +28,46 @@ router = APIRouter(prefix="/v1/calibrations", tags=["calibration"])
 NOT_FOUND = {404: {"model": Problem, "description": "no such calibration or session"}}
 
 
+def _points_json(points: Any) -> bytes:
+    """The points as JSON: orjson (a third of pydantic's time on 2,000 points) where it wrote
+    no `null`, so had neither a None nor a NaN or Infinity (which it would write as null
+    silently); anything else, and whatever it refuses, as pydantic writes it."""
+    try:
+        written = orjson.dumps(points)
+    except TypeError:
+        return pydantic_core.to_json(points)
+    return pydantic_core.to_json(points) if b"null" in written else written
+
+
+def _with_points(body: dict[str, Any], points: Any) -> bytes:
+    """`body` as JSON with `points` as the value of its "points" key, in that key's place."""
+    keys = list(body)
+    at = keys.index("points")
+    before = pydantic_core.to_json({k: body[k] for k in keys[:at]})[:-1]
+    after = pydantic_core.to_json({k: body[k] for k in keys[at + 1 :]})[1:]
+    return b"".join(
+        (
+            before,
+            b"," if at else b"",
+            b'"points":',
+            _points_json(points),
+            b"," if len(after) > 1 else b"",
+            after,
+        )
+    )
+
+
 def report_response(record: CalibrationRecord, status_code: int = 200) -> Response:
     """The report as CalibrationReport documents it, its `points` written as stored.
 
     Everything else goes through the model; the points (thousands of small objects, already
-    checked and strict JSON in the store) are not validated again one by one: through the
-    response model they cost 30 ms of a 2,000-point calibration, written directly 1 ms.
+    checked and finite in the store) are not validated again one by one: through the
+    response model they cost 30 ms of a 2,000-point calibration, written directly 0.6 ms.
     """
     payload = report_payload(record)
     points = payload.pop("points", [])
     body = CalibrationReport.model_validate(payload).model_dump(mode="json")
-    body["points"] = points
-    return Response(pydantic_core.to_json(body), status_code, media_type="application/json")
+    return Response(_with_points(body, points), status_code, media_type="application/json")
 
 
 @router.post(
