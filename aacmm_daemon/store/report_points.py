@@ -54,7 +54,7 @@ def encode(points: Any) -> bytes | None:
         return None
     floats = np.concatenate(
         (
-            np.array(residuals, dtype="<f8").reshape(-1),
+            np.fromiter(chain.from_iterable(residuals), "<f8", 3 * count),
             np.array(flat[4::7], dtype="<f8"),
             np.array(flat[6::7], dtype="<f8"),
         )
