@@ -57,8 +57,10 @@ from aacmm_daemon.store import CalibrationRecord, Store
 
 SIZES = (50, 2_000, 10_000)
 SERVICE_POSES = 2_000
-SERVICE_REPEATS = 9
-"""Pairs of (service, identify) runs: about 0.1 s each, so enough for a steady best-of."""
+SERVICE_REPEATS = 21
+"""Pairs of (service, identify) runs, about 30 ms each: on a machine shared with other work the
+service (a commit's fsync, two thread hand-offs) varies more than identify() alone, and a
+best-of-9 still differed by 1.4x from run to run."""
 IDENTIFIABLE = tuple(n for n in PAPER_PARAMETERS if n not in ("theta6", "alpha6"))
 """The paper's 25 minus the structurally dependent pair identify() fixes on this arm."""
 
@@ -203,7 +205,8 @@ def main() -> None:
             print(
                 f"  calibration service at {n} points (what the POST runs): "
                 f"{t_service * 1e3:.1f} ms against identify() {t_alone * 1e3:.1f} ms: "
-                f"{t_service / t_alone:.2f}x ({(t_service - t_alone) * 1e3:.1f} ms around it)"
+                f"{t_service / t_alone:.2f}x ({(t_service - t_alone) * 1e3:.1f} ms around it; "
+                f"median of the pairs' ratios {np.median([s / a for s, a in pairs]):.2f}x)"
             )
             record = run()
             commit_ms = store.stats()["last_commit_ms"]
