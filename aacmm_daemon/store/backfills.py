@@ -20,15 +20,14 @@ def _numbers(text: str | None, width: int) -> list[float] | None:
     """The JSON array `text` of `width` finite numbers; None if it is not one."""
     try:
         numbers = json.loads(text) if text is not None else None
-    except ValueError:
+        if not isinstance(numbers, list) or len(numbers) != width:
+            return None
+        if any(isinstance(v, bool) or not isinstance(v, int | float) for v in numbers):
+            return None
+        floats = [float(v) for v in numbers]
+    except (ValueError, TypeError, OverflowError, RecursionError):
         return None
-    if not isinstance(numbers, list) or len(numbers) != width:
-        return None
-    if not all(
-        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in numbers
-    ):
-        return None
-    return [float(v) for v in numbers]
+    return floats if all(map(math.isfinite, floats)) else None
 
 
 def binary_points(conn: sqlite3.Connection) -> None:

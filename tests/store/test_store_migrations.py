@@ -193,7 +193,9 @@ def test_a_damaged_old_point_fails_the_calibration_read_as_before(db_path: Path)
         conn.execute("INSERT INTO sessions (name, kind, created) VALUES ('old', 'reference', 1.0)")
         _version_5_point(conn, "[1, 2, 3, 4, 5, 6]", "[1, 2, 3]")
         _version_5_point(conn, "[1, 2, 3]", None)
+        _version_5_point(conn, "[1, 2, 3, 4, 5, 1" + "0" * 400 + "]", None)
+        _version_5_point(conn, "[1, 2, 3, 4, 5, 6]", "[1, 2, true]")
     with Store(db_path) as store:
-        assert len(store.points(1)) == 2, "the points themselves still read back"
+        assert len(store.points(1)) == 4, "the points themselves still read back"
         with pytest.raises(StoreError, match="damaged"):
             store.calibration_session(1)
