@@ -15,11 +15,8 @@ import pytest
 from aacmm_daemon.store import InvalidRecordError, Store, StoreError, report_points
 from aacmm_daemon.store.migrations import MIGRATIONS, migrate
 
-NOMINAL = {
-    "model": "dh",
-    "joints": [{"a_mm": 0, "d_mm": 376, "theta_deg": 0, "alpha_deg": -90}] * 6,
-    "probe_mm": [0, 0, 98],
-}
+PARAMETERS = {"model": "dh"}
+"""The store keeps any parameter document; these tests are about the report."""
 
 
 def _entry(k: int) -> dict[str, Any]:
@@ -90,7 +87,7 @@ def test_a_report_is_stored_with_its_points_as_columns_and_reads_back_equal(
 ) -> None:
     session = store.create_session("fit", kind="reference").id
     entries = [_entry(k) for k in range(20)]
-    _, calibration = store.add_calibration_with_set(NOMINAL, "", _report(entries), [session], [])
+    _, calibration = store.add_calibration_with_set(PARAMETERS, "", _report(entries), [session], [])
     text, packed = _stored(db_path)
     assert packed is not None and json.loads(text)["points"] == []
     assert list(json.loads(text)) == ["rank", "points", "warnings", "traceability"]
@@ -103,7 +100,7 @@ def test_a_report_is_stored_with_its_points_as_columns_and_reads_back_equal(
 def test_points_of_another_shape_stay_in_the_json(store: Store, db_path: Path) -> None:
     session = store.create_session("fit", kind="reference").id
     entries = [{**_entry(0), "session_id": None, "point_id": None}]
-    _, calibration = store.add_calibration_with_set(NOMINAL, "", _report(entries), [session], [])
+    _, calibration = store.add_calibration_with_set(PARAMETERS, "", _report(entries), [session], [])
     text, packed = _stored(db_path)
     assert packed is None and json.loads(text)["points"] == entries
     assert store.calibration(calibration.id) == calibration
@@ -114,7 +111,7 @@ def test_a_non_finite_figure_in_the_points_is_refused_as_before(store: Store) ->
     for bad in (math.nan, -math.inf):
         entries = [_entry(0), {**_entry(1), "weight": bad}]
         with pytest.raises(InvalidRecordError, match="report cannot be stored as JSON"):
-            store.add_calibration_with_set(NOMINAL, "", _report(entries), [session], [])
+            store.add_calibration_with_set(PARAMETERS, "", _report(entries), [session], [])
     assert store.calibrations() == [] and store.parameter_sets() == []
 
 
@@ -134,7 +131,7 @@ def test_a_report_stored_before_schema_7_reads_as_it_was(db_path: Path) -> None:
 def test_damaged_columns_are_a_store_error(store: Store, db_path: Path) -> None:
     session = store.create_session("fit", kind="reference").id
     entries = [_entry(k) for k in range(2)]
-    _, calibration = store.add_calibration_with_set(NOMINAL, "", _report(entries), [session], [])
+    _, calibration = store.add_calibration_with_set(PARAMETERS, "", _report(entries), [session], [])
     with contextlib.closing(sqlite3.connect(db_path, isolation_level=None)) as conn:
         conn.execute("UPDATE calibrations SET points = substr(points, 1, 40)")
     with pytest.raises(StoreError, match="damaged"):
