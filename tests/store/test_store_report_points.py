@@ -1,4 +1,4 @@
-"""A report's per-point entries held as columns: read back equal, key order and types included."""
+"""A report's per-point entries: labelled in report order, held as columns, read back equal."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from typing import Any
 import pydantic_core
 import pytest
 
+from aacmm_daemon.services.observations import Contribution, ObservationData
 from aacmm_daemon.store import InvalidRecordError, Store, StoreError, report_points
 from aacmm_daemon.store.migrations import MIGRATIONS, migrate
 
@@ -136,3 +137,19 @@ def test_damaged_columns_are_a_store_error(store: Store, db_path: Path) -> None:
         conn.execute("UPDATE calibrations SET points = substr(points, 1, 40)")
     with pytest.raises(StoreError, match="damaged"):
         store.calibration(calibration.id)
+
+
+def test_point_labels_follow_the_report_order_of_observations() -> None:
+    """Reference points first, then seat touches, then sphere points, whatever the session
+    order: the order the report's `points` list them in (services/observations.py)."""
+    data = ObservationData(
+        contributions=[
+            Contribution(5, "sphere", "sphere", "s@s5", (50, 51, 52, 53)),
+            Contribution(3, "cone", "fixed_point", "c@s3", (30, 31)),
+            Contribution(4, "length_bar", "distance", "b@s4", ()),
+            Contribution(1, "reference", "reference_points", None, (10, 11, 12)),
+        ]
+    )
+    sessions, ids = data.point_ids()
+    assert ids == [10, 11, 12, 30, 31, 50, 51, 52, 53]
+    assert sessions == [1, 1, 1, 3, 3, 5, 5, 5, 5]
