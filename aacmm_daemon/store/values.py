@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import operator
+import struct
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -55,6 +56,21 @@ def _items(name: str, value: Any, length: int | None, what: str) -> Sequence[Any
 def vector(name: str, value: Any, length: int) -> tuple[float, ...]:
     items = _items(name, value, length, "numbers")
     return tuple(real(f"{name}[{i}]", item) for i, item in enumerate(items))
+
+
+def float64le(numbers: Sequence[float]) -> bytes:
+    """Checked numbers as little-endian float64, the store's binary column format: a query
+    reads a whole session's worth with one `numpy.frombuffer`, not a JSON parse per point."""
+    return struct.pack(f"<{len(numbers)}d", *numbers)
+
+
+NO_REFERENCE = (math.nan,) * 3
+"""The reference of a point without one, in the binary column (JSON has null)."""
+
+
+def calibration_f64(q_deg: Sequence[float], reference_mm: Sequence[float] | None) -> bytes:
+    """A point's binary column: its 6 joint angles, then its reference (NaN: none)."""
+    return float64le((*q_deg, *(NO_REFERENCE if reference_mm is None else reference_mm)))
 
 
 def integers(name: str, value: Any, length: int | None = None) -> tuple[int, ...]:
