@@ -60,8 +60,9 @@ def _point_entries(
     """Report entries of the points (not distances), or of those the mask `only` selects."""
     groups = fit.groups
     mine = np.flatnonzero(groups.rejectable)
-    numbers = np.arange(len(mine)).tolist()
-    if only is not None:
+    if only is None:
+        numbers = list(range(len(mine)))
+    else:
         chosen = only[mine]
         numbers, mine = np.flatnonzero(chosen).tolist(), mine[chosen]
     outlier = fit.outliers[mine].tolist()

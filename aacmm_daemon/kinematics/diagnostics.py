@@ -22,9 +22,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
 from scipy.special import chdtr
 
+from aacmm_daemon.kinematics.cholesky import cholesky, cholesky_solve
 from aacmm_daemon.kinematics.model_jacobian import model_jacobian
 from aacmm_daemon.kinematics.parameters import ParameterSet, is_angle, is_parameter
 from aacmm_daemon.kinematics.robust import Groups
@@ -61,8 +61,8 @@ def uncertainties(
 def inverse_normal(solution: Solution) -> np.ndarray:
     """(J^T W J)^-1 of the unknowns, internal units."""
     n = solution.normal.shape[0]
-    factor = cho_factor(solution.normal, lower=True, check_finite=False)
-    inverse = cho_solve(factor, np.eye(n), check_finite=False)
+    factor = cholesky(solution.normal, lower=True)
+    inverse = cholesky_solve(factor, np.eye(n), lower=True)
     return inverse / np.outer(solution.scales, solution.scales)
 
 
@@ -81,8 +81,9 @@ def kind_leverages(
     for (_, arm, own), block_normal in zip(solution.pieces, solution.block_normals, strict=True):
         rows = arm.shape[0]
         kinds = codes[start : start + rows]
-        selected = np.r_[np.asarray(columns, dtype=int), arm.shape[1] + np.arange(own.shape[1])]
-        unknown = np.r_[np.arange(len(columns)), nuisance_at + np.arange(own.shape[1])]
+        own_columns = range(arm.shape[1], arm.shape[1] + own.shape[1])
+        selected = [*columns, *own_columns]
+        unknown = [*range(len(columns)), *range(nuisance_at, nuisance_at + own.shape[1])]
         gram = block_normal[np.ix_(selected, selected)]
         block_inverse = inverse[np.ix_(unknown, unknown)]
         counts = np.bincount(kinds, minlength=len(names))

@@ -40,7 +40,7 @@ from aacmm_daemon.kinematics.conditioning import check_conditioning, gram_singul
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.free_parameters import free_names, model_blocks
 from aacmm_daemon.kinematics.identifiability import RANK_TOLERANCE, Dependency
-from aacmm_daemon.kinematics.jacobian import column_index
+from aacmm_daemon.kinematics.jacobian import column_index, external_vector
 from aacmm_daemon.kinematics.observation_set import DEFAULT_UNCERTAINTY_MM, ObservationSet
 from aacmm_daemon.kinematics.observations import ObservationBlock, ReferencePoints, minimum_poses
 from aacmm_daemon.kinematics.parameters import (
@@ -217,12 +217,13 @@ def _still_joints(q_deg: np.ndarray) -> str:
 
 def _wrapped(found: ParameterSet, nominal: ParameterSet, names: Sequence[str]) -> ParameterSet:
     """Angles a whole turn away from the nominal are the same arm: report the near one."""
-    turns = {
-        n: found.value(n) - 360.0 * round((found.value(n) - nominal.value(n)) / 360.0)
-        for n in names
-        if is_angle(n)
-    }
-    return found.with_values(turns)
+    index = column_index(found)
+    angles = [n for n in names if is_angle(n)]
+    columns = [index[n] for n in angles]
+    have, near = external_vector(found)[columns], external_vector(nominal)[columns]
+    turns = np.round((have - near) / 360.0)
+    moved = {n: float(have[k] - 360.0 * turns[k]) for k, n in enumerate(angles) if turns[k]}
+    return found.with_values(moved) if moved else found
 
 
 def not_converged(solution: Solution) -> CalibrationError:
@@ -240,11 +241,14 @@ def _gram(
     """J^T J of the artefact coordinates then `names`, from the full normal matrix, with the
     columns of no effect zero (as `without_rounding` makes them)."""
     arm = len(full) - nuisance
-    diagonal = np.diag(full)[:arm]
-    effect = diagonal > (RANK_TOLERANCE**2) * float(diagonal.max())
-    columns = [*range(arm, len(full)), *(index[n] for n in names)]
-    keep = np.r_[np.ones(nuisance, dtype=bool), effect[[index[n] for n in names]]]
-    return np.where(np.outer(keep, keep), full[np.ix_(columns, columns)], 0.0)
+    diagonal = full.diagonal()[:arm]
+    named = [index[n] for n in names]
+    columns = [*range(arm, len(full)), *named]
+    gram = full[columns][:, columns]
+    none = np.flatnonzero(diagonal[named] <= (RANK_TOLERANCE**2) * float(diagonal.max()))
+    gram[nuisance + none] = 0.0
+    gram[:, nuisance + none] = 0.0
+    return gram
 
 
 def _singular_values(

@@ -57,10 +57,19 @@ def internal_vector(parameters: ParameterSet) -> np.ndarray:
     return np.concatenate([dh, p.values(extra) * to_internal(extra)])
 
 
+def external_vector(parameters: ParameterSet) -> np.ndarray:
+    """The parameters in `parameters.names` order in their external units (mm, degrees): the
+    values of `ParameterSet.values` without a look-up per name."""
+    p = parameters
+    dh = np.array(p.a_mm + p.d_mm + p.theta_deg + p.alpha_deg + p.probe_mm)
+    extra = p.terms.names
+    return np.concatenate([dh, p.values(extra)]) if extra else dh
+
+
 def from_internal(base: ParameterSet, vector: np.ndarray) -> ParameterSet:
     """A parameter set from a vector in internal units, keeping `base`'s extras and blocks."""
     full = np.asarray(vector, dtype=float)
-    external = full[:PARAMETER_COUNT] / _TO_INTERNAL
+    external = (full[:PARAMETER_COUNT] / _TO_INTERNAL).tolist()
     extra = base.terms.names
     terms = base.terms
     if extra:

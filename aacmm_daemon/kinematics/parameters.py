@@ -89,7 +89,9 @@ def _finite(value: Any, where: str) -> float:
 
 def _numbers(values: tuple[Any, ...], kind: str) -> tuple[float, ...]:
     """`_finite` of each value; the message is only built for a bad one (a solver makes many
-    sets)."""
+    sets, from Python floats: their sum is finite only when each one is)."""
+    if all(type(v) is float for v in values) and math.isfinite(sum(values)):
+        return values
     for i, v in enumerate(values):
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             _finite(v, f"{kind}[{i}]")

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_factor, cho_solve
 
+from aacmm_daemon.kinematics.cholesky import NotPositiveDefinite, cholesky, cholesky_solve
 from aacmm_daemon.kinematics.conditioning import gram_scales
 from aacmm_daemon.kinematics.jacobian import from_internal, internal_vector
 from aacmm_daemon.kinematics.observations import ResidualBlock
@@ -104,6 +104,14 @@ class _Linearised(NamedTuple):
     block_normals: tuple[np.ndarray, ...]
 
 
+class _Point(NamedTuple):
+    """A point of the unknowns: the internal vector, the nuisance values, and their set."""
+
+    vector: np.ndarray
+    nuisance: list[np.ndarray]
+    parameters: ParameterSet
+
+
 class _Problem:
     """Maps the solver's unknowns (kept arm parameters, then nuisance) to and from blocks."""
 
@@ -121,6 +129,7 @@ class _Problem:
         if nuisance is None:
             nuisance = [b.nuisance_start(start) for b in self.blocks]
         self.nuisance = [np.asarray(n, dtype=float) for n in nuisance]
+        self._parameters: ParameterSet | None = None  # of the start: made when asked for
         self.equations = sum(b.equations for b in self.blocks)
         self.unknowns = len(kept) + sum(n.size for n in self.nuisance)
         self.columns = np.r_[
@@ -128,29 +137,32 @@ class _Problem:
             self.vector.size : self.vector.size + self.unknowns - len(kept),
         ]
 
-    def _moved(self, step: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    @property
+    def parameters(self) -> ParameterSet:
+        """The parameter set of the current point."""
+        if self._parameters is None:
+            self._parameters = from_internal(self.base, self.vector)
+        return self._parameters
+
+    def moved(self, step: np.ndarray) -> _Point:
+        """The point after `step` (internal units) from the current one."""
         vector = self.vector.copy()
         vector[self.kept] += step[: len(self.kept)]
         nuisance, at = [], len(self.kept)
         for values in self.nuisance:
             nuisance.append(values + step[at : at + values.size])
             at += values.size
-        return vector, nuisance
+        return _Point(vector, nuisance, from_internal(self.base, vector))
 
-    def state(self, step: np.ndarray | None = None) -> tuple[ParameterSet, list[np.ndarray]]:
-        """The parameter set and nuisance values now, or after `step` (internal units)."""
-        if step is None:
-            return from_internal(self.base, self.vector), self.nuisance
-        vector, nuisance = self._moved(step)
-        return from_internal(self.base, vector), nuisance
+    def accept(self, point: _Point) -> None:
+        self.vector, self.nuisance, self._parameters = point
 
-    def accept(self, step: np.ndarray) -> None:
-        self.vector, self.nuisance = self._moved(step)
-
-    def trial(self, step: np.ndarray, held: _Linearised) -> _Linearised:
-        """After `step`, the residuals and cost from a forward pass, with `held`'s Jacobian."""
-        parameters, nuisance = self.state(step)
-        residuals = [b.residuals(parameters, n) for b, n in zip(self.blocks, nuisance, strict=True)]
+    def trial(self, point: _Point, held: _Linearised) -> _Linearised:
+        """At `point`, the residuals and cost from a forward pass, with `held`'s Jacobian."""
+        residuals = [
+            b.residuals(point.parameters, n)
+            for b, n in zip(self.blocks, point.nuisance, strict=True)
+        ]
         pieces = tuple(
             (r, arm, own) for r, (_, arm, own) in zip(residuals, held.pieces, strict=True)
         )
@@ -159,19 +171,22 @@ class _Problem:
 
     def linearise(
         self,
-        step: np.ndarray | None = None,
+        point: _Point | None = None,
         given: Sequence[Linearisation] | None = None,
         sums: Sums | None = None,
     ) -> _Linearised:
         """Cost r^T r, normal matrix J^T J and gradient J^T r over the unknowns.
 
-        At the current point, or after `step`; `given` is the blocks' own linearisation at the
+        At the current point, or at `point`; `given` is the blocks' own linearisation at the
         current point, and `sums` its `accumulate`, when the caller already has them.
         """
-        parameters, nuisance = self.state(step)
-        pieces = given or [
-            b.linearise(parameters, n) for b, n in zip(self.blocks, nuisance, strict=True)
-        ]
+        if given:
+            pieces = list(given)
+        else:
+            at = point or _Point(self.vector, self.nuisance, self.parameters)
+            pieces = [
+                b.linearise(at.parameters, n) for b, n in zip(self.blocks, at.nuisance, strict=True)
+            ]
         cost, normal, gradient, blocks = sums if given and sums else accumulate(pieces)
         return _Linearised(
             cost,
@@ -213,31 +228,33 @@ def solve(
     damping, growth, previous = 0.0, 2.0, 0.0
     iterations, evaluations, converged, step_mm = 0, 1, False, math.inf
     budget = 10 * max_iterations
+    identity = np.eye(n)
     while iterations < max_iterations and not converged and evaluations <= budget:
         iterations += 1
         scaled, slope = normal / np.outer(scales, scales), gradient / scales
         while evaluations <= budget:
             try:
-                factor = cho_factor(scaled + damping * np.eye(n), check_finite=False)
-            except LinAlgError:
+                factor = cholesky(scaled + damping * identity)
+            except NotPositiveDefinite:
                 damping = max(damping * growth, 1e-12 * rows)
                 growth *= 2.0
                 continue
-            dz = -cho_solve(factor, slope, check_finite=False)
+            dz = -cholesky_solve(factor, slope)
             effect = float(dz @ scaled @ dz)
             step_mm = math.sqrt(max(effect, 0.0) / rows)
+            point = problem.moved(dz / scales)
             if step_mm <= step_tolerance:
-                problem.accept(dz / scales)
+                problem.accept(point)
                 converged = True
                 break
             # Undamped and contracting: the next step is at most step * (step / previous).
             last = damping == 0.0 and step_mm * step_mm <= step_tolerance * previous
-            trial = problem.trial(dz / scales, current) if last else problem.linearise(dz / scales)
+            trial = problem.trial(point, current) if last else problem.linearise(point)
             evaluations += 1
             if trial.cost < cost:
                 predicted = -float(2.0 * slope @ dz + effect)
                 rho = (cost - trial.cost) / predicted if predicted > 0 else 1.0
-                problem.accept(dz / scales)
+                problem.accept(point)
                 current = trial
                 cost, normal, gradient = trial.cost, trial.normal, trial.gradient
                 damping *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
@@ -247,10 +264,9 @@ def solve(
                 break
             damping = damping * growth if damping > 0 else 1e-3 * rows
             growth *= 2.0
-    parameters, nuisance = problem.state()
     return Solution(
-        parameters=parameters,
-        nuisance=tuple(nuisance),
+        parameters=problem.parameters,
+        nuisance=tuple(problem.nuisance),
         converged=converged,
         iterations=iterations,
         evaluations=evaluations,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 STAT_KEYS = ("max_mm", "std_mm", "mean_abs_mm", "rms_mm")
@@ -44,8 +46,31 @@ def residual_statistics(errors_mm: np.ndarray) -> dict[str, dict[str, float]]:
 def paired_statistics(
     before_mm: np.ndarray, after_mm: np.ndarray
 ) -> tuple[dict[str, dict[str, float]], dict[str, dict[str, float]]]:
-    """`residual_statistics` of the errors before and after a fit, in one pass."""
-    before, after = _statistics([before_mm, after_mm])
+    """`residual_statistics` of the errors before and after a fit, in one pass.
+
+    The figures of two read-only arrays (the errors a block keeps) are kept for the next call
+    with the same two arrays: a report asks for them overall and again per kind, which for a
+    calibration from reference points alone are the same arrays."""
+    kept = getattr(_LOCAL, "pair", None)
+    if kept is not None and kept[0] is before_mm and kept[1] is after_mm:
+        return _copied(kept[2])
+    found = _statistics([before_mm, after_mm])
+    if not (_writeable(before_mm) or _writeable(after_mm)):
+        _LOCAL.pair = (before_mm, after_mm, found)
+    return _copied(found)
+
+
+_LOCAL = threading.local()
+
+
+def _writeable(values: np.ndarray) -> bool:
+    return not isinstance(values, np.ndarray) or values.flags.writeable
+
+
+def _copied(
+    found: list[dict[str, dict[str, float]]],
+) -> tuple[dict[str, dict[str, float]], dict[str, dict[str, float]]]:
+    before, after = ({axis: dict(figures) for axis, figures in s.items()} for s in found)
     return before, after
 
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.forward import probe_points
-from aacmm_daemon.kinematics.parameters import JOINTS, PARAMETER_NAMES, ParameterSet
+from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
 
 JOINT_RANGES_DEG: tuple[tuple[float, float], ...] = ((-180.0, 180.0),) * JOINTS
 WORKSPACE_POSES = 500
@@ -51,7 +51,8 @@ class Workspace:
 
     def sample(self, parameters: ParameterSet) -> np.ndarray:
         """The reachable sample for this geometry (probe above the mounting plane), degrees."""
-        key = tuple(parameters.values(PARAMETER_NAMES).tolist())
+        p = parameters
+        key = p.a_mm + p.d_mm + p.theta_deg + p.alpha_deg + p.probe_mm  # parameters.values()
         if key not in self._cache:
             rng = np.random.default_rng(self.seed)
             found: list[np.ndarray] = []
