@@ -118,9 +118,10 @@ def point_variances(
 
 
 def error_figures(variances: np.ndarray) -> dict[str, float]:
+    mean = float(np.add.reduce(variances)) / len(variances)  # np.mean's sum, without its checks
     return {
-        "rms": float(math.sqrt(max(float(np.mean(variances)), 0.0))),
-        "max": float(math.sqrt(max(float(np.max(variances)), 0.0))),
+        "rms": float(math.sqrt(max(mean, 0.0))),
+        "max": float(math.sqrt(max(float(np.maximum.reduce(variances)), 0.0))),
     }
 
 

@@ -308,6 +308,8 @@ class ErrorTerms:
 
     def with_blocks(self, blocks: Sequence[str]) -> ErrorTerms:
         """These terms with every named block present (new ones with zero coefficients)."""
+        if all(getattr(self, b) is not None for b in blocks):
+            return self
         defaults = {"harmonics": Harmonics(), "compliance": Compliance(), "thermal": Thermal()}
         present = {b: getattr(self, b) or defaults[b] for b in blocks}
         return replace(self, **present)

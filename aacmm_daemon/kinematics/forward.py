@@ -90,7 +90,8 @@ class ForwardModel:
 
     def _chunk(self, q: np.ndarray) -> np.ndarray:
         if self._angles is None:
-            phi = q.T + np.asarray(self._theta)[:, None]
+            # In rows (C order): q.T + theta would be laid out as q is, every row strided.
+            phi = np.add(q.T, np.asarray(self._theta)[:, None], order="C")
             cos, sin = np.cos(phi), np.sin(phi)
         else:
             cos, sin = self._angles.cos_sin(q)

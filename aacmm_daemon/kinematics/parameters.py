@@ -193,8 +193,10 @@ class ParameterSet:
         return (*PARAMETER_NAMES, *self.terms.names)
 
     def with_blocks(self, blocks: Sequence[str]) -> ParameterSet:
-        """A copy with the named error-model blocks present (new ones all zero)."""
-        return replace(self, terms=self.terms.with_blocks(blocks))
+        """A copy with the named error-model blocks present (new ones all zero); this set
+        itself when it has them all."""
+        terms = self.terms.with_blocks(blocks)
+        return self if terms is self.terms else replace(self, terms=terms)
 
     def value(self, name: str) -> float:
         if name in EXTENSION_NAMES:

@@ -244,7 +244,9 @@ def analyse_structure(
     """
     # Generic artefacts are built by DH inverse kinematics: consistent on a rigid arm whose
     # encoders read true, which has the same structure (error_model.ErrorTerms.structural).
-    parameters = replace(parameters, terms=parameters.terms.structural())
+    rigid = parameters.terms.structural()
+    if rigid is not parameters.terms:
+        parameters = replace(parameters, terms=rigid)
     shapes = {getattr(b, "structure_key", b.kind) for b in blocks}  # kinds, and temperatures
     key = (parameters, tuple(names), tuple(sorted(shapes, key=repr)))
     if key not in _STRUCTURES:
