@@ -81,12 +81,18 @@ def weakest_sensitivity(
 def gram_sensitivity(
     gram: np.ndarray, names: Sequence[str], rows: int
 ) -> tuple[float, dict[str, float]]:
-    """`weakest_sensitivity` from J^T J over `rows` rows (its smallest eigenpair).
+    """`weakest_sensitivity` from J^T J over `rows` rows (its smallest eigenpair; the direction
+    only below SENSITIVITY_TOLERANCE, where the message names it, else empty).
 
     Squaring the Jacobian costs digits only far below SENSITIVITY_TOLERANCE: at the tolerance
     the eigenvalue is 1e-8 of the largest, known to about 1e-7 of itself."""
     scales = gram_scales(gram, rows)
-    values, vectors = np.linalg.eigh(gram / np.outer(scales, scales))
+    scaled = gram / np.outer(scales, scales)
+    values = np.linalg.eigvalsh(scaled)  # without the vectors: half the time of eigh
+    smallest = math.sqrt(max(float(values[0]), 0.0)) / math.sqrt(max(rows, 1))
+    if smallest >= SENSITIVITY_TOLERANCE:
+        return smallest, {}
+    values, vectors = np.linalg.eigh(scaled)
     smallest = math.sqrt(max(float(values[0]), 0.0)) / math.sqrt(max(rows, 1))
     return smallest, dict(zip(names, vectors[:, 0], strict=True))
 

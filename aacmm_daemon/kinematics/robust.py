@@ -137,7 +137,12 @@ def observation_groups(blocks: list[ResidualBlock]) -> Groups:
 
 
 def _mad_scale(values: np.ndarray) -> float:
-    return MAD_TO_SIGMA * float(np.median(np.abs(values))) if values.size else 0.0
+    if not values.size:
+        return 0.0
+    # np.median's two middle values and their mean, without its checks (half its time).
+    n = values.size
+    middle = np.partition(np.abs(values), [(n - 1) // 2, n // 2])
+    return MAD_TO_SIGMA * float((middle[(n - 1) // 2] + middle[n // 2]) / 2.0)
 
 
 def standardised(
