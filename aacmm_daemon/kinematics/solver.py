@@ -169,24 +169,24 @@ class _Problem:
         cost = float(sum(r @ r for r in residuals))
         return held._replace(cost=cost, pieces=pieces)
 
+    def pieces(self, point: _Point | None = None) -> list[Linearisation]:
+        """Each block's linearisation at the current point, or at `point`."""
+        at = point or _Point(self.vector, self.nuisance, self.parameters)
+        return [
+            b.linearise(at.parameters, n) for b, n in zip(self.blocks, at.nuisance, strict=True)
+        ]
+
     def linearise(
         self,
-        point: _Point | None = None,
         given: Sequence[Linearisation] | None = None,
         sums: Sums | None = None,
     ) -> _Linearised:
         """Cost r^T r, normal matrix J^T J and gradient J^T r over the unknowns.
 
-        At the current point, or at `point`; `given` is the blocks' own linearisation at the
-        current point, and `sums` its `accumulate`, when the caller already has them.
+        From `given`, the blocks' own linearisation at a point (default: the current one), and
+        `sums`, its `accumulate`, when the caller already has them.
         """
-        if given:
-            pieces = list(given)
-        else:
-            at = point or _Point(self.vector, self.nuisance, self.parameters)
-            pieces = [
-                b.linearise(at.parameters, n) for b, n in zip(self.blocks, at.nuisance, strict=True)
-            ]
+        pieces = list(given) if given else self.pieces()
         cost, normal, gradient, blocks = sums if given and sums else accumulate(pieces)
         return _Linearised(
             cost,
@@ -196,6 +196,14 @@ class _Problem:
             tuple(pieces),
             blocks,
         )
+
+
+def _cost(pieces: Sequence[Linearisation]) -> float:
+    """r^T r as `accumulate` sums it, for a trial that may be rejected before its sums."""
+    cost = 0.0
+    for r, _, _ in pieces:
+        cost += float(r @ r)
+    return cost
 
 
 def solve(
@@ -220,7 +228,7 @@ def solve(
     """
     problem = _Problem(blocks, start, list(kept), nuisance)
     n, rows = problem.unknowns, problem.equations
-    current = problem.linearise(given=initial, sums=summed)
+    current = problem.linearise(initial, summed)
     if isinstance(initial, list):
         initial.clear()
     cost, normal, gradient = current.cost, current.normal, current.gradient
@@ -249,14 +257,17 @@ def solve(
                 break
             # Undamped and contracting: the next step is at most step * (step / previous).
             last = damping == 0.0 and step_mm * step_mm <= step_tolerance * previous
-            trial = problem.trial(point, current) if last else problem.linearise(point)
+            # A rejected step costs its blocks' linearisation, not their sums too.
+            trial = problem.trial(point, current) if last else None
+            pieces = problem.pieces(point) if trial is None else []
+            trial_cost = _cost(pieces) if trial is None else trial.cost
             evaluations += 1
-            if trial.cost < cost:
+            if trial_cost < cost:
                 predicted = -float(2.0 * slope @ dz + effect)
-                rho = (cost - trial.cost) / predicted if predicted > 0 else 1.0
+                rho = (cost - trial_cost) / predicted if predicted > 0 else 1.0
                 problem.accept(point)
-                current = trial
-                cost, normal, gradient = trial.cost, trial.normal, trial.gradient
+                current = problem.linearise(pieces) if trial is None else trial
+                cost, normal, gradient = current.cost, current.normal, current.gradient
                 damping *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 growth = 2.0
                 converged = last
