@@ -25,7 +25,7 @@ from functools import lru_cache
 from typing import Literal
 
 import numpy as np
-from scipy.stats import chi2
+from scipy.special import gammaincinv
 
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.observations import ResidualBlock
@@ -168,11 +168,17 @@ def standardised(
     return np.sqrt(squares) / per_point, scales
 
 
+def _chi2_quantile(probability: float, rows: int) -> float:
+    """chi2.ppf(probability, rows): scipy.stats computes it as this, after checks that take
+    fifty times as long."""
+    return 2.0 * float(gammaincinv(rows / 2.0, probability))
+
+
 @lru_cache(maxsize=256)
 def _quantiles(rows: int, points: int) -> tuple[float, float]:
     """sqrt of the chi-square quantiles for a point of `rows` rows among `points` points."""
-    reject = float(np.sqrt(chi2.ppf(1.0 - REJECT_ALPHA / max(points, 1), rows)))
-    return reject, float(np.sqrt(chi2.ppf(HUBER_QUANTILE, rows)))
+    reject = float(np.sqrt(_chi2_quantile(1.0 - REJECT_ALPHA / max(points, 1), rows)))
+    return reject, float(np.sqrt(_chi2_quantile(HUBER_QUANTILE, rows)))
 
 
 def _thresholds(size: np.ndarray, points: int) -> tuple[np.ndarray, np.ndarray]:
