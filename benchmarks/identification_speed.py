@@ -164,7 +164,9 @@ def main() -> None:
     for n in SIZES:
         q = 180.0 - rng.uniform(0.0, 360.0, (n, 6))
         ref = probe_points(truth, q)
-        repeats = 10 if n <= 50 else 5 if n <= 2_000 else 3  # enough for a steady best-of
+        # Enough for a steady best-of on a shared machine (best-of-5 swung the 2,000-pose ratio
+        # by a fifth from run to run).
+        repeats = 20 if n <= 50 else 15 if n <= 2_000 else 3
 
         def ours(q: np.ndarray = q, ref: np.ndarray = ref) -> ParameterSet:
             return identify(nominal, q, ref).parameters

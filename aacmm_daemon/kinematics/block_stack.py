@@ -67,4 +67,5 @@ def residual_report(
 
 
 def all_poses(blocks: Sequence[ObservationBlock]) -> np.ndarray:
-    return np.vstack([b.q_deg for b in blocks])
+    """Every block's poses (N, 6) degrees, in block order: for one block, its own array."""
+    return blocks[0].q_deg if len(blocks) == 1 else np.vstack([b.q_deg for b in blocks])
