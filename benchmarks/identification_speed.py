@@ -166,7 +166,7 @@ def main() -> None:
         ref = probe_points(truth, q)
         # Enough for a steady best-of on a shared machine (best-of-5 swung the 2,000-pose ratio
         # by a fifth from run to run).
-        repeats = 20 if n <= 50 else 15 if n <= 2_000 else 3
+        repeats = 21 if n <= 50 else 15 if n <= 2_000 else 6
 
         def ours(q: np.ndarray = q, ref: np.ndarray = ref) -> ParameterSet:
             return identify(nominal, q, ref).parameters
@@ -177,11 +177,16 @@ def main() -> None:
         def lm(q: np.ndarray = q, ref: np.ndarray = ref) -> ParameterSet:
             return lm_analytic(nominal, q, ref)
 
-        # Interleaved, best of each: a load spike on the shared machine hits all alike.
-        times = [
-            tuple(timeit.timeit(task, number=1) for task in (ours, lm, theirs))
-            for _ in range(repeats)
-        ]
+        # Interleaved, best of each: a load spike on the shared machine hits all alike. The
+        # order turns every round, so that each runs after each as often: a task run right
+        # after the 2-point baseline (47 MiB) finds the memory it needs handed back to the
+        # system and page-faults it in anew (identify() then took 1.4 ms longer at 2,000).
+        tasks = (ours, lm, theirs)
+        times = [[0.0] * len(tasks) for _ in range(repeats)]
+        for k in range(repeats):
+            for j in range(len(tasks)):
+                i = (j + k) % len(tasks)
+                times[k][i] = timeit.timeit(tasks[i], number=1)
         t_ours, t_lm, t_theirs = (min(column) for column in zip(*times, strict=True))
         err_ours, err_lm, err_theirs = (
             np.abs(probe_points(task(), q_val) - ref_val).max() for task in (ours, lm, theirs)
