@@ -59,6 +59,8 @@ def _point_entries(
 ) -> list[dict[str, Any]]:
     """Report entries of the points (not distances), or of those the mask `only` selects."""
     groups = fit.groups
+    if only is not None and not only.any():
+        return []
     mine = np.flatnonzero(groups.rejectable)
     if only is None:
         numbers = list(range(len(mine)))

@@ -80,6 +80,10 @@ def accumulate(pieces: Sequence[Linearisation]) -> Sums:
     and every block's nuisance, and each block's own J^T J (one BLAS product per block, no copy
     of the tall Jacobian)."""
     count = pieces[0][1].shape[1] if pieces else 0
+    if len(pieces) == 1 and not pieces[0][2].shape[1]:  # one block, no nuisance: as below
+        r, arm, _ = pieces[0]
+        block = arm.T @ arm
+        return Sums(0.0 + float(r @ r), block + 0.0, arm.T @ r + 0.0, (block,))
     size = count + sum(p[2].shape[1] for p in pieces)
     normal, gradient, cost = np.zeros((size, size)), np.zeros(size), 0.0
     column = count
