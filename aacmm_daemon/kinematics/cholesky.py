@@ -29,6 +29,8 @@ def cholesky(matrix: np.ndarray, *, lower: bool = False) -> np.ndarray:
 
 def cholesky_solve(factor: np.ndarray, rhs: np.ndarray, *, lower: bool = False) -> np.ndarray:
     """x with A x = rhs, from the `cholesky` factor of A (rhs a vector or a matrix)."""
+    if not len(rhs):  # nothing to solve for (potrs refuses empty arguments)
+        return np.array(rhs, dtype=float)
     solution, info = dpotrs(factor, rhs, lower=lower)
     if info != 0:
         raise ValueError(f"potrs: argument {-info} is invalid")
