@@ -85,7 +85,8 @@ def kind_leverages(
         selected = [*columns, *own_columns]
         unknown = [*range(len(columns)), *range(nuisance_at, nuisance_at + own.shape[1])]
         gram = block_normal[np.ix_(selected, selected)]
-        block_inverse = inverse[np.ix_(unknown, unknown)]
+        whole = len(unknown) == len(inverse)  # one block: its unknowns are all of them
+        block_inverse = inverse if whole else inverse[np.ix_(unknown, unknown)]
         counts = np.bincount(kinds, minlength=len(names))
         main = int(np.argmax(counts))
         for code in np.flatnonzero(counts):
