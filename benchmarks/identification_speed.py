@@ -20,6 +20,7 @@ turning every round), the ratios, the validation error each reaches, and peak tr
 
 from __future__ import annotations
 
+import itertools
 import os
 import sys
 import tempfile
@@ -166,7 +167,7 @@ def main() -> None:
         ref = probe_points(truth, q)
         # Enough for a steady best-of on a shared machine (best-of-5 swung the 2,000-pose ratio
         # by a fifth from run to run).
-        repeats = 21 if n <= 50 else 15 if n <= 2_000 else 6
+        repeats = 24 if n <= 50 else 18 if n <= 2_000 else 6
 
         def ours(q: np.ndarray = q, ref: np.ndarray = ref) -> ParameterSet:
             return identify(nominal, q, ref).parameters
@@ -177,15 +178,16 @@ def main() -> None:
         def lm(q: np.ndarray = q, ref: np.ndarray = ref) -> ParameterSet:
             return lm_analytic(nominal, q, ref)
 
-        # Interleaved, best of each: a load spike on the shared machine hits all alike. The
-        # order turns every round, so that each runs after each as often: a task run right
-        # after the 2-point baseline (47 MiB) finds the memory it needs handed back to the
-        # system and page-faults it in anew (identify() then took 1.4 ms longer at 2,000).
+        # Interleaved, best of each: a load spike on the shared machine hits all alike. Each
+        # round runs them in the next of the six orders, so that each runs right after each as
+        # often: one run after the 2-point baseline (47 MiB) finds the memory it needs handed
+        # back to the system and page-faults it in anew (identify() took 1.4 ms longer at
+        # 2,000 poses when it always came right after it).
         tasks = (ours, lm, theirs)
+        orders = list(itertools.permutations(range(len(tasks))))
         times = [[0.0] * len(tasks) for _ in range(repeats)]
         for k in range(repeats):
-            for j in range(len(tasks)):
-                i = (j + k) % len(tasks)
+            for i in orders[k % len(orders)]:
                 times[k][i] = timeit.timeit(tasks[i], number=1)
         t_ours, t_lm, t_theirs = (min(column) for column in zip(*times, strict=True))
         err_ours, err_lm, err_theirs = (
