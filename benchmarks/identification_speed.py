@@ -11,9 +11,9 @@ workspace error, variance components, warnings). `service` is the 2,000-point ca
 POST /v1/calibrations runs it in its worker thread (CalibrationService.run on a real SQLite
 store: load the points, identify, store the set and the report), reported against identify()
 alone, and the time to write its response body (as the route does, against FastAPI's
-validation through the response model). Figures: best-of-k wall time (interleaved, the order
-turning every round), the ratios, the validation error each reaches, and peak traced memory
-(tracemalloc, in separate runs so it does not slow the timed ones).
+validation through the response model). Figures: best-of-k wall time (interleaved), the
+ratios, the validation error each reaches, and peak traced memory (tracemalloc, in separate
+runs so it does not slow the timed ones).
 
     python benchmarks/identification_speed.py
 """
