@@ -59,9 +59,12 @@ def _point_entries(
 ) -> list[dict[str, Any]]:
     """Report entries of the points (not distances), or of those the mask `only` selects."""
     groups = fit.groups
+    if only is not None and not only.any():
+        return []
     mine = np.flatnonzero(groups.rejectable)
-    numbers = np.arange(len(mine)).tolist()
-    if only is not None:
+    if only is None:
+        numbers = list(range(len(mine)))
+    else:
         chosen = only[mine]
         numbers, mine = np.flatnonzero(chosen).tolist(), mine[chosen]
     outlier = fit.outliers[mine].tolist()

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
 from scipy.special import chdtr
 
+from aacmm_daemon.kinematics.cholesky import cholesky, cholesky_solve
 from aacmm_daemon.kinematics.model_jacobian import model_jacobian
 from aacmm_daemon.kinematics.parameters import ParameterSet, is_angle, is_parameter
 from aacmm_daemon.kinematics.robust import Groups
@@ -61,8 +61,8 @@ def uncertainties(
 def inverse_normal(solution: Solution) -> np.ndarray:
     """(J^T W J)^-1 of the unknowns, internal units."""
     n = solution.normal.shape[0]
-    factor = cho_factor(solution.normal, lower=True, check_finite=False)
-    inverse = cho_solve(factor, np.eye(n), check_finite=False)
+    factor = cholesky(solution.normal, lower=True)
+    inverse = cholesky_solve(factor, np.eye(n), lower=True)
     return inverse / np.outer(solution.scales, solution.scales)
 
 
@@ -81,10 +81,12 @@ def kind_leverages(
     for (_, arm, own), block_normal in zip(solution.pieces, solution.block_normals, strict=True):
         rows = arm.shape[0]
         kinds = codes[start : start + rows]
-        selected = np.r_[np.asarray(columns, dtype=int), arm.shape[1] + np.arange(own.shape[1])]
-        unknown = np.r_[np.arange(len(columns)), nuisance_at + np.arange(own.shape[1])]
+        own_columns = range(arm.shape[1], arm.shape[1] + own.shape[1])
+        selected = [*columns, *own_columns]
+        unknown = [*range(len(columns)), *range(nuisance_at, nuisance_at + own.shape[1])]
         gram = block_normal[np.ix_(selected, selected)]
-        block_inverse = inverse[np.ix_(unknown, unknown)]
+        whole = len(unknown) == len(inverse)  # one block: its unknowns are all of them
+        block_inverse = inverse if whole else inverse[np.ix_(unknown, unknown)]
         counts = np.bincount(kinds, minlength=len(names))
         main = int(np.argmax(counts))
         for code in np.flatnonzero(counts):
@@ -117,9 +119,10 @@ def point_variances(
 
 
 def error_figures(variances: np.ndarray) -> dict[str, float]:
+    mean = float(np.add.reduce(variances)) / len(variances)  # np.mean's sum, without its checks
     return {
-        "rms": float(math.sqrt(max(float(np.mean(variances)), 0.0))),
-        "max": float(math.sqrt(max(float(np.max(variances)), 0.0))),
+        "rms": float(math.sqrt(max(mean, 0.0))),
+        "max": float(math.sqrt(max(float(np.maximum.reduce(variances)), 0.0))),
     }
 
 

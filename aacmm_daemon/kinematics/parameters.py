@@ -89,7 +89,9 @@ def _finite(value: Any, where: str) -> float:
 
 def _numbers(values: tuple[Any, ...], kind: str) -> tuple[float, ...]:
     """`_finite` of each value; the message is only built for a bad one (a solver makes many
-    sets)."""
+    sets, from Python floats: their sum is finite only when each one is)."""
+    if all(type(v) is float for v in values) and math.isfinite(sum(values)):
+        return values
     for i, v in enumerate(values):
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             _finite(v, f"{kind}[{i}]")
@@ -191,8 +193,10 @@ class ParameterSet:
         return (*PARAMETER_NAMES, *self.terms.names)
 
     def with_blocks(self, blocks: Sequence[str]) -> ParameterSet:
-        """A copy with the named error-model blocks present (new ones all zero)."""
-        return replace(self, terms=self.terms.with_blocks(blocks))
+        """A copy with the named error-model blocks present (new ones all zero); this set
+        itself when it has them all."""
+        terms = self.terms.with_blocks(blocks)
+        return self if terms is self.terms else replace(self, terms=terms)
 
     def value(self, name: str) -> float:
         if name in EXTENSION_NAMES:

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_factor, cho_solve
 
+from aacmm_daemon.kinematics.cholesky import NotPositiveDefinite, cholesky, cholesky_solve
 from aacmm_daemon.kinematics.conditioning import gram_scales
 from aacmm_daemon.kinematics.jacobian import from_internal, internal_vector
 from aacmm_daemon.kinematics.observations import ResidualBlock
@@ -80,6 +80,10 @@ def accumulate(pieces: Sequence[Linearisation]) -> Sums:
     and every block's nuisance, and each block's own J^T J (one BLAS product per block, no copy
     of the tall Jacobian)."""
     count = pieces[0][1].shape[1] if pieces else 0
+    if len(pieces) == 1 and not pieces[0][2].shape[1]:  # one block, no nuisance: as below
+        r, arm, _ = pieces[0]
+        block = arm.T @ arm
+        return Sums(0.0 + float(r @ r), block + 0.0, arm.T @ r + 0.0, (block,))
     size = count + sum(p[2].shape[1] for p in pieces)
     normal, gradient, cost = np.zeros((size, size)), np.zeros(size), 0.0
     column = count
@@ -104,6 +108,14 @@ class _Linearised(NamedTuple):
     block_normals: tuple[np.ndarray, ...]
 
 
+class _Point(NamedTuple):
+    """A point of the unknowns: the internal vector, the nuisance values, and their set."""
+
+    vector: np.ndarray
+    nuisance: list[np.ndarray]
+    parameters: ParameterSet
+
+
 class _Problem:
     """Maps the solver's unknowns (kept arm parameters, then nuisance) to and from blocks."""
 
@@ -121,6 +133,7 @@ class _Problem:
         if nuisance is None:
             nuisance = [b.nuisance_start(start) for b in self.blocks]
         self.nuisance = [np.asarray(n, dtype=float) for n in nuisance]
+        self._parameters: ParameterSet | None = None  # of the start: made when asked for
         self.equations = sum(b.equations for b in self.blocks)
         self.unknowns = len(kept) + sum(n.size for n in self.nuisance)
         self.columns = np.r_[
@@ -128,50 +141,56 @@ class _Problem:
             self.vector.size : self.vector.size + self.unknowns - len(kept),
         ]
 
-    def _moved(self, step: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    @property
+    def parameters(self) -> ParameterSet:
+        """The parameter set of the current point."""
+        if self._parameters is None:
+            self._parameters = from_internal(self.base, self.vector)
+        return self._parameters
+
+    def moved(self, step: np.ndarray) -> _Point:
+        """The point after `step` (internal units) from the current one."""
         vector = self.vector.copy()
         vector[self.kept] += step[: len(self.kept)]
         nuisance, at = [], len(self.kept)
         for values in self.nuisance:
             nuisance.append(values + step[at : at + values.size])
             at += values.size
-        return vector, nuisance
+        return _Point(vector, nuisance, from_internal(self.base, vector))
 
-    def state(self, step: np.ndarray | None = None) -> tuple[ParameterSet, list[np.ndarray]]:
-        """The parameter set and nuisance values now, or after `step` (internal units)."""
-        if step is None:
-            return from_internal(self.base, self.vector), self.nuisance
-        vector, nuisance = self._moved(step)
-        return from_internal(self.base, vector), nuisance
+    def accept(self, point: _Point) -> None:
+        self.vector, self.nuisance, self._parameters = point
 
-    def accept(self, step: np.ndarray) -> None:
-        self.vector, self.nuisance = self._moved(step)
-
-    def trial(self, step: np.ndarray, held: _Linearised) -> _Linearised:
-        """After `step`, the residuals and cost from a forward pass, with `held`'s Jacobian."""
-        parameters, nuisance = self.state(step)
-        residuals = [b.residuals(parameters, n) for b, n in zip(self.blocks, nuisance, strict=True)]
+    def trial(self, point: _Point, held: _Linearised) -> _Linearised:
+        """At `point`, the residuals and cost from a forward pass, with `held`'s Jacobian."""
+        residuals = [
+            b.residuals(point.parameters, n)
+            for b, n in zip(self.blocks, point.nuisance, strict=True)
+        ]
         pieces = tuple(
             (r, arm, own) for r, (_, arm, own) in zip(residuals, held.pieces, strict=True)
         )
         cost = float(sum(r @ r for r in residuals))
         return held._replace(cost=cost, pieces=pieces)
 
+    def pieces(self, point: _Point | None = None) -> list[Linearisation]:
+        """Each block's linearisation at the current point, or at `point`."""
+        at = point or _Point(self.vector, self.nuisance, self.parameters)
+        return [
+            b.linearise(at.parameters, n) for b, n in zip(self.blocks, at.nuisance, strict=True)
+        ]
+
     def linearise(
         self,
-        step: np.ndarray | None = None,
         given: Sequence[Linearisation] | None = None,
         sums: Sums | None = None,
     ) -> _Linearised:
         """Cost r^T r, normal matrix J^T J and gradient J^T r over the unknowns.
 
-        At the current point, or after `step`; `given` is the blocks' own linearisation at the
-        current point, and `sums` its `accumulate`, when the caller already has them.
+        From `given`, the blocks' own linearisation at a point (default: the current one), and
+        `sums`, its `accumulate`, when the caller already has them.
         """
-        parameters, nuisance = self.state(step)
-        pieces = given or [
-            b.linearise(parameters, n) for b, n in zip(self.blocks, nuisance, strict=True)
-        ]
+        pieces = list(given) if given else self.pieces()
         cost, normal, gradient, blocks = sums if given and sums else accumulate(pieces)
         return _Linearised(
             cost,
@@ -181,6 +200,14 @@ class _Problem:
             tuple(pieces),
             blocks,
         )
+
+
+def _cost(pieces: Sequence[Linearisation]) -> float:
+    """r^T r as `accumulate` sums it, for a trial that may be rejected before its sums."""
+    cost = 0.0
+    for r, _, _ in pieces:
+        cost += float(r @ r)
+    return cost
 
 
 def solve(
@@ -205,7 +232,7 @@ def solve(
     """
     problem = _Problem(blocks, start, list(kept), nuisance)
     n, rows = problem.unknowns, problem.equations
-    current = problem.linearise(given=initial, sums=summed)
+    current = problem.linearise(initial, summed)
     if isinstance(initial, list):
         initial.clear()
     cost, normal, gradient = current.cost, current.normal, current.gradient
@@ -213,33 +240,38 @@ def solve(
     damping, growth, previous = 0.0, 2.0, 0.0
     iterations, evaluations, converged, step_mm = 0, 1, False, math.inf
     budget = 10 * max_iterations
+    identity = np.eye(n)
     while iterations < max_iterations and not converged and evaluations <= budget:
         iterations += 1
         scaled, slope = normal / np.outer(scales, scales), gradient / scales
         while evaluations <= budget:
             try:
-                factor = cho_factor(scaled + damping * np.eye(n), check_finite=False)
-            except LinAlgError:
+                factor = cholesky(scaled + damping * identity)
+            except NotPositiveDefinite:
                 damping = max(damping * growth, 1e-12 * rows)
                 growth *= 2.0
                 continue
-            dz = -cho_solve(factor, slope, check_finite=False)
+            dz = -cholesky_solve(factor, slope)
             effect = float(dz @ scaled @ dz)
             step_mm = math.sqrt(max(effect, 0.0) / rows)
+            point = problem.moved(dz / scales)
             if step_mm <= step_tolerance:
-                problem.accept(dz / scales)
+                problem.accept(point)
                 converged = True
                 break
             # Undamped and contracting: the next step is at most step * (step / previous).
             last = damping == 0.0 and step_mm * step_mm <= step_tolerance * previous
-            trial = problem.trial(dz / scales, current) if last else problem.linearise(dz / scales)
+            # A rejected step costs its blocks' linearisation, not their sums too.
+            trial = problem.trial(point, current) if last else None
+            pieces = problem.pieces(point) if trial is None else []
+            trial_cost = _cost(pieces) if trial is None else trial.cost
             evaluations += 1
-            if trial.cost < cost:
+            if trial_cost < cost:
                 predicted = -float(2.0 * slope @ dz + effect)
-                rho = (cost - trial.cost) / predicted if predicted > 0 else 1.0
-                problem.accept(dz / scales)
-                current = trial
-                cost, normal, gradient = trial.cost, trial.normal, trial.gradient
+                rho = (cost - trial_cost) / predicted if predicted > 0 else 1.0
+                problem.accept(point)
+                current = problem.linearise(pieces) if trial is None else trial
+                cost, normal, gradient = current.cost, current.normal, current.gradient
                 damping *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
                 growth = 2.0
                 converged = last
@@ -247,10 +279,9 @@ def solve(
                 break
             damping = damping * growth if damping > 0 else 1e-3 * rows
             growth *= 2.0
-    parameters, nuisance = problem.state()
     return Solution(
-        parameters=parameters,
-        nuisance=tuple(nuisance),
+        parameters=problem.parameters,
+        nuisance=tuple(problem.nuisance),
         converged=converged,
         iterations=iterations,
         evaluations=evaluations,
