@@ -194,17 +194,14 @@ class VerificationService:
             raise NotFoundError(f"verification {verification_id} does not exist")
         return record
 
-    def records(self, session_id: int | None = None) -> list[VerificationRecord]:
-        """Every verification, or those that used `session_id` (as any of their sessions)."""
-        if session_id is None:
-            return self._store.verifications()
-        if self._store.session(session_id) is None:
+    def records(
+        self, session_id: int | None = None, after: int = 0, limit: int | None = None
+    ) -> list[VerificationRecord]:
+        """The verifications above id `after` (at most `limit`), or only those that used
+        `session_id` (as any of their sessions)."""
+        if session_id is not None and self._store.session(session_id) is None:
             raise NotFoundError(f"session {session_id} does not exist")
-        return [
-            record
-            for record in self._store.verifications()
-            if session_id in record.result.get("session_ids", [record.session_id])
-        ]
+        return self._store.verifications(session_id, after, limit)
 
 
 def session_ids_of(record: VerificationRecord) -> list[int]:

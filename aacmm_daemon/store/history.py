@@ -133,9 +133,14 @@ class History:
             values.dump_json("result", values.mapping("result", result), report=True),
         )
 
-    def verifications(self, session_id: int | None = None) -> list[VerificationRecord]:
+    def verifications(
+        self, session_id: int | None = None, after: int = 0, limit: int | None = None
+    ) -> list[VerificationRecord]:
+        """Oldest first; those that used `session_id` (any of a plan's sessions) if given."""
         return self._db.read(
-            results.list_verifications, values.optional_integer("session_id", session_id)
+            results.list_verifications,
+            values.optional_integer("session_id", session_id),
+            *values.page(after, limit),
         )
 
     def verification(self, verification_id: int) -> VerificationRecord | None:

@@ -204,14 +204,21 @@ def get_verification(conn: sqlite3.Connection, verification_id: int) -> Verifica
     return _verification(rows.fetchone())
 
 
+_USED_SESSION = """CASE WHEN json_type(result, '$.session_ids') IS NULL THEN session_id = :session
+    ELSE EXISTS (SELECT 1 FROM json_each(result, '$.session_ids') WHERE value = :session) END"""
+"""A verification used a session if its result lists it in `session_ids` (a test plan measures
+several), or, for one without that list, if it is the session it was stored with."""
+
+
 def list_verifications(
-    conn: sqlite3.Connection, session_id: int | None
+    conn: sqlite3.Connection, session_id: int | None, after: int = 0, limit: int = -1
 ) -> list[VerificationRecord]:
-    if session_id is None:
-        rows = conn.execute(f"SELECT {_VERIFICATION_COLUMNS} FROM verifications ORDER BY id")
-    else:
-        rows = conn.execute(
-            f"SELECT {_VERIFICATION_COLUMNS} FROM verifications WHERE session_id = ? ORDER BY id",
-            (session_id,),
-        )
+    """The verifications above id `after` (at most `limit`), of every session or only those
+    that used `session_id`, oldest first: the page is cut in SQL, not after loading them all."""
+    used = "" if session_id is None else f"AND {_USED_SESSION}"
+    rows = conn.execute(
+        f"""SELECT {_VERIFICATION_COLUMNS} FROM verifications WHERE id > :after {used}
+            ORDER BY id LIMIT :limit""",
+        {"after": after, "limit": limit, "session": session_id},
+    )
     return [_verification(row) for row in rows]  # type: ignore[misc]

@@ -111,6 +111,11 @@ def test_verifications(store: Store) -> None:
     assert store.verifications() == [first, second]
     assert store.verifications(session_id=spat) == [second]
     assert store.verifications(session_id=999) == []
+    plan = store.add_verification(sphere, None, "plan", {"session_ids": [spat, 77]})
+    assert store.verifications(session_id=spat) == [second, plan], "any of a plan's sessions"
+    assert store.verifications(session_id=sphere) == [first], "a plan's list, not its first"
+    assert store.verifications(after=first.id, limit=1) == [second]
+    assert store.verifications(session_id=spat, after=second.id, limit=5) == [plan]
     assert store.verification(999) is None
     with pytest.raises(MissingRecordError, match="session 999 does not exist"):
         store.add_verification(999, None, "spat", {})

@@ -62,8 +62,8 @@ def list_verifications(
 ) -> object:
     """The stored verifications (figures in mm), oldest first, or those of one session, a page
     at a time."""
-    records = [r for r in context.verifications.records(session_id) if r.id > int(page.after)]
-    shown, following = page.cut(request, records[: page.fetch], lambda r: r.id)
+    records = context.verifications.records(session_id, int(page.after), page.fetch)
+    shown, following = page.cut(request, records, lambda r: r.id)
     return {"verifications": [verification_payload(r) for r in shown], "next": following}
 
 
