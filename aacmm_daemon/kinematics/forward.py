@@ -15,7 +15,7 @@ import numpy as np
 from aacmm_daemon.kinematics.joint_angles import JointAngles
 from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
 from aacmm_daemon.kinematics.thermal import effective_lengths
-from aacmm_daemon.kinematics.trigonometry import turned
+from aacmm_daemon.kinematics.trigonometry import rotate, turned
 
 _CHUNK = 4096
 
@@ -122,13 +122,7 @@ class ForwardModel:
             z *= ca
             z += tmp
             z += self._d[i]
-            c, s = cos[i], sin[i]
-            np.multiply(c, wx, out=x)
-            np.multiply(s, wy, out=tmp)
-            x -= tmp
-            np.multiply(s, wx, out=y)
-            np.multiply(c, wy, out=tmp)
-            y += tmp
+            rotate(cos[i], sin[i], wx, wy, (x, y, tmp))
         return xyz
 
 

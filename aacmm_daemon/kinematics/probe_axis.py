@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
+from aacmm_daemon.kinematics.trigonometry import rotate
 
 DEFAULT_AXIS = (0.0, 0.0, 1.0)
 AXIS_EXTRA = "probe_axis"
@@ -97,11 +98,5 @@ class AxisModel:
             np.multiply(y, sa, out=tmp)
             z *= ca
             z += tmp
-            c, s = cos[i], sin[i]
-            np.multiply(c, wx, out=x)
-            np.multiply(s, wy, out=tmp)
-            x -= tmp
-            np.multiply(s, wx, out=y)
-            np.multiply(c, wy, out=tmp)
-            y += tmp
+            rotate(cos[i], sin[i], wx, wy, (x, y, tmp))
         return out.T

@@ -33,16 +33,29 @@ def joint_trigonometry(q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return found[1], found[2]
 
 
+def rotate(
+    c: np.ndarray | float,
+    s: np.ndarray | float,
+    u: np.ndarray,
+    v: np.ndarray,
+    out: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> None:
+    """(u, v) turned by the angle whose cos and sin are c and s, into `out` = (u', v',
+    scratch), in place: u' = c u - s v, v' = s u + c v. Neither output may be u or v."""
+    u_out, v_out, scratch = out
+    np.multiply(c, u, out=u_out)
+    np.multiply(s, v, out=scratch)
+    u_out -= scratch
+    np.multiply(s, u, out=v_out)
+    np.multiply(c, v, out=scratch)
+    v_out += scratch
+
+
 def turned(
     cos_q: np.ndarray, sin_q: np.ndarray, theta_rad: np.ndarray, out: tuple[np.ndarray, ...]
 ) -> tuple[np.ndarray, np.ndarray]:
     """cos and sin of q + theta (theta per joint) into `out` = (cos, sin, scratch), all (6, M)."""
     cos, sin, scratch = out
     cos_t, sin_t = np.cos(theta_rad)[:, None], np.sin(theta_rad)[:, None]
-    np.multiply(cos_q, cos_t, out=cos)
-    np.multiply(sin_q, sin_t, out=scratch)
-    cos -= scratch
-    np.multiply(sin_q, cos_t, out=sin)
-    np.multiply(cos_q, sin_t, out=scratch)
-    sin += scratch
+    rotate(cos_t, sin_t, cos_q, sin_q, (cos, sin, scratch))
     return cos, sin
