@@ -1,10 +1,11 @@
 """The firmware's protocol engine: host bytes in, device frames out, no I/O.
 
 Samples are produced by catching up to "now": every sample instant that has passed since
-the last poll becomes a frame stamped with its exact device time, so the output rate is exact
-however late the caller wakes. When the caller's transmit buffer has no room, samples are
-skipped as a real firmware's full TX FIFO would skip them (counted as overruns, flag bit 14
-on the next sample sent); they never consume a SEQ, so the host sees no sequence gap.
+the last poll (schedule.py) becomes a frame stamped with its exact device time, so the output
+rate is exact however late the caller wakes. When the caller's transmit buffer has no room,
+samples are skipped as a real firmware's full TX FIFO would skip them (counted as overruns,
+flag bit 14 on the next sample sent); they never consume a SEQ, so the host sees no sequence
+gap.
 
 Every other frame has a room of its own beyond the caller's budget (SPEC section 10,
 "Blocked link"): at least 16 frames, so a host that holds the port open without reading
@@ -21,6 +22,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from aacmm_daemon.emulator.arm import ArmEvent, ButtonEdge, EmulatedArm, LatchedProbe
+from aacmm_daemon.emulator.schedule import SampleSchedule
 from aacmm_daemon.emulator.temperature import TemperatureReporter
 from firmware_protocol import (
     MAX_FRAME,
@@ -101,9 +103,7 @@ class DeviceEngine:
         self._decoder = StreamDecoder(keep_unknown=True)
         self._stats = EngineStats()
         self._seq = 0
-        self._rate = 0
-        self._start_ticks = 0
-        self._next_index = 0
+        self._schedule = SampleSchedule(arm.clock.hz)
         self._next_status = 0.0
         self._overrun_pending = False
         self._last_rx = 0.0
@@ -115,11 +115,11 @@ class DeviceEngine:
 
     @property
     def streaming(self) -> bool:
-        return self._rate > 0
+        return self._schedule.rate_hz > 0
 
     @property
     def rate_hz(self) -> int:
-        return self._rate
+        return self._schedule.rate_hz
 
     @property
     def stats(self) -> EngineStats:
@@ -194,7 +194,7 @@ class DeviceEngine:
                 self._nak(frame.seq, kind, NakError.NOT_ALLOWED, out)
                 self._emit(self._status(), out)  # so that the host can report the fault
                 return
-            if message.rate_hz != self._rate:
+            if message.rate_hz != self._schedule.rate_hz:
                 self._start(message.rate_hz, now)
         elif isinstance(message, StopStream):
             self._stop_stream()
@@ -258,14 +258,12 @@ class DeviceEngine:
 
     def _start(self, rate_hz: int, now: float) -> None:
         """A new schedule; a pending overrun flag carries over a change of rate (section 10)."""
-        self._rate = rate_hz
-        self._start_ticks = self.arm.device_ticks(now)
-        self._next_index = 0
+        self._schedule.start(rate_hz, self.arm.device_ticks(now))
         self._next_status = now + STATUS_PERIOD_S
 
     def _stop_stream(self) -> None:
         """Stop sampling; a pending overrun flag belongs to the stream and goes with it."""
-        self._rate = 0
+        self._schedule.stop()
         self._overrun_pending = False
 
     @property
@@ -279,15 +277,12 @@ class DeviceEngine:
         due = []
         if self._decoder.pending:
             due.append(self._last_rx + IDLE_EXPIRY_S)
-        if self._rate:
-            due.append(self.arm.host_time(self._sample_ticks(self._next_index)))
+        if self._schedule.rate_hz:
+            due.append(self.arm.host_time(self._schedule.next_ticks()))
             due.append(self._next_status)
         if self._thermometer.next_due is not None:
             due.append(self._thermometer.next_due)
         return min(due) if due else None
-
-    def _sample_ticks(self, index: int) -> int:
-        return self._start_ticks + index * self.arm.clock.hz // self._rate
 
     def poll(self, now: float | None = None, budget: int | None = None) -> list[bytes]:
         """Everything due by ``now``: samples, events, STATUS, answers to expired commands.
@@ -303,7 +298,7 @@ class DeviceEngine:
             self._handle_all(self._decoder.expire(), now, out)
         else:
             self._catch_up(now, out)
-        if self._rate and self.arm.error_code:
+        if self._schedule.rate_hz and self.arm.error_code:
             self._stop_stream()
         self._status_on_change(out)
         events = self.arm.take_pending()
@@ -319,7 +314,7 @@ class DeviceEngine:
             start = stop
         self._emit_samples(ticks[start:], out)
         self._stats.events += len(events)
-        if self._rate and now >= self._next_status:
+        if self._schedule.rate_hz and now >= self._next_status:
             self._emit(self._status(), out)
             while self._next_status <= now:
                 self._next_status += STATUS_PERIOD_S
@@ -329,21 +324,12 @@ class DeviceEngine:
 
     def _due_ticks(self, ticks_now: int, room: int | None) -> np.ndarray:
         """Device times of the sample instants passed since the last poll that fit ``room``."""
-        hz, rate = self.arm.clock.hz, self._rate
-        if not rate:
-            return np.empty(0, dtype=np.int64)
-        last_due = ((ticks_now - self._start_ticks + 1) * rate - 1) // hz
-        due = last_due + 1 - self._next_index
-        if due <= 0:
-            return np.empty(0, dtype=np.int64)
-        fit = due if room is None else max(0, min(due, room // SAMPLE_FRAME_BYTES))
-        skipped = due - fit
+        fit = None if room is None else room // SAMPLE_FRAME_BYTES
+        ticks, skipped = self._schedule.due(ticks_now, fit)
         if skipped:
             self._stats.overruns += skipped
             self._overrun_pending = True
-        index = np.arange(self._next_index + skipped, last_due + 1, dtype=np.int64)
-        self._next_index = last_due + 1
-        return self._start_ticks + index * hz // rate
+        return ticks
 
     def _emit_samples(self, ticks: np.ndarray, out: list[bytes]) -> None:
         n = ticks.shape[0]
@@ -378,7 +364,7 @@ class DeviceEngine:
         return ProbeEvent(event.event_id, event.ticks & _U32, event.counts, int(flags))
 
     def _status_key(self) -> tuple[int, int, int]:
-        state = StreamState.STREAMING if self._rate else StreamState.IDLE
+        state = StreamState.STREAMING if self._schedule.rate_hz else StreamState.IDLE
         return int(state), self.arm.encoder_error_mask, self.arm.error_code
 
     def _status(self) -> Status:
