@@ -2,4 +2,7 @@
 
 from aacmm_daemon.cli import main
 
-raise SystemExit(main())
+# Guarded: a child started with "spawn" (the emulated arm of ``serve --emulator``) imports the
+# parent's main module again, and must not run the command line a second time.
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -2,8 +2,8 @@
 
 Settings -> Store -> PointPipeline (whose trigger sink is the capture service) -> the one
 CompensationModel, given to the parameter service (which loads the active set: the nominal
-set, stored as set 1 and activated on the first start) and to ArmLink -> the emulated arm on a
-pty, in emulator mode -> ArmLink -> AppContext -> FastAPI app -> uvicorn.
+set, stored as set 1 and activated on the first start) and to ArmLink -> in emulator mode, the
+emulated arm in a process of its own, on a pty -> ArmLink -> AppContext -> FastAPI app -> uvicorn.
 
 Start-up tells systemd READY once the API is listening and the arm is connected, or once the
 API is listening and the arm has not appeared within a few seconds (the daemon keeps waiting
@@ -42,8 +42,7 @@ from aacmm_daemon.api.read_limits import ReadLimit
 from aacmm_daemon.config import Settings
 from aacmm_daemon.driver import ArmLink, CompensationModel, LinkTiming, PointPipeline
 from aacmm_daemon.emulator.options import EmulatorSetup
-from aacmm_daemon.emulator.port import PtyEmulator
-from aacmm_daemon.emulator.trigger_timer import TriggerTimer
+from aacmm_daemon.emulator.process import ArmProcess, EmulatorProcessError
 from aacmm_daemon.inspection import InspectionLinks
 from aacmm_daemon.kinematics import ParameterSet
 from aacmm_daemon.observations_io import ObservationFileError, read_parameter_set
@@ -62,10 +61,10 @@ LISTEN_BACKLOG = 2048
 thousand connects must not overflow it, or clients wait a whole SYN retransmit (1 s)."""
 WS_MAX_MESSAGE_BYTES = 64 * 1024  # clients only ever send small control messages
 GIL_SWITCH_INTERVAL_S = 0.0005
-"""A trigger crosses three threads (reader, store writer, event loop; four with the
-emulator), each woken by I/O and then waiting for the GIL while another one computes.
-Python's default of 5 ms bounds each such wait; 0.5 ms took trigger -> WebSocket from about
-5.0/9.0 ms to 4.1-4.3/7.5-8.6 ms (p50/p99) with the in-process emulator at 1 kHz."""
+"""A trigger crosses three threads (reader, store writer, event loop), each woken by I/O and
+then waiting for the GIL while another one computes. Python's default of 5 ms bounds each such
+wait; 0.5 ms took trigger -> WebSocket from about 5.0/9.0 ms to 4.1-4.3/7.5-8.6 ms (p50/p99)
+when the emulated arm still ran in the daemon's interpreter, at 1 kHz."""
 
 
 class DaemonError(Exception):
@@ -148,6 +147,7 @@ class Daemon:
             allowed_origins=tuple(settings.allowed_origins),
         )
         self._emulator = emulator
+        self._arm: ArmProcess | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._server: _Server | None = None
         self._context: AppContext | None = None
@@ -220,7 +220,7 @@ class Daemon:
                 capture=capture,
                 calibrations=CalibrationService(store, parameters),
                 url=url,
-                emulator=None if self._emulator is None else self._emulator.arm,
+                emulator=self._arm,
                 security=self.security,
                 read_limit=None
                 if settings.read_rate_limit_hz == 0
@@ -269,16 +269,15 @@ class Daemon:
             scratch = Path(tempfile.mkdtemp(prefix="aacmm-emulator-"))
             stack.callback(shutil.rmtree, scratch, ignore_errors=True)
             link = scratch / "arm"
-        port = PtyEmulator(setup.arm, link=link, faults=setup.faults)
+        # The arm runs in a process of its own, as a real arm is a device of its own.
+        arm = ArmProcess(setup, link, log_level=settings.log_level)
         try:
-            port.start()
-        except OSError as exc:
-            raise DaemonError(f"cannot open a pty for the emulated arm at {link}: {exc}") from None
-        stack.callback(port.stop)
-        log.info("emulated arm %s on %s (symlink %s)", setup.arm.serial, port.path, link)
-        if setup.options.trigger_every_s is not None:
-            timer = TriggerTimer(setup.arm, setup.options.trigger_every_s).start()
-            stack.callback(timer.stop)
+            path = arm.start()
+        except EmulatorProcessError as exc:
+            raise DaemonError(str(exc)) from None
+        stack.callback(arm.stop)
+        self._arm = arm
+        log.info("emulated arm %s on %s (symlink %s)", arm.serial, path, link)
         return str(link), min(settings.stream_rate_hz, setup.options.rate_hz)
 
     async def _serve(self, sock: socket.socket, watchdog: notification.Watchdog) -> None:

@@ -3,15 +3,18 @@
 Run: ``python benchmarks/api_latency.py`` (about a minute; ``--quick`` for a shorter run).
 The daemon runs in its own process (as deployed) and the clients here; every figure is printed
 next to a baseline measured in the same run:
-- trigger -> WebSocket client latency, p50 / p99, from the instant the arm latched the
-  trigger (the event's host_time) and from the HTTP request that fired it, against a plain
-  GET /healthz round trip, and the latch p99 against a bare SQLite WAL commit
-  (synchronous=FULL) timed here on the same disk, one after each trigger so that both see the
-  same load (the bar: <= 3x that p99 + 2 ms; a trigger is committed before it is announced);
-- the same latch -> WebSocket latency and bar with the emulated arm in a process of its own
-  (as a real arm is a device of its own) firing the probe itself;
-- the daemon process's CPU at 1 kHz with one default-rate WebSocket client, against a process
-  running the same in-process emulator and only a bare pty read loop (the bar: <= 3x);
+- trigger -> WebSocket client latency, p50 / p99, of triggers fired by POST
+  /v1/emulator/trigger (`serve --emulator` runs the arm in a process of its own), from the
+  instant the arm latched the trigger (the event's host_time) and from the HTTP request that
+  fired it, against a plain GET /healthz round trip, and the latch p99 against a bare SQLite
+  WAL commit (synchronous=FULL) timed here on the same disk, one after each trigger so that
+  both see the same load (the bar: <= 3x that p99 + 2 ms; a trigger is committed before it
+  is announced);
+- the same latch -> WebSocket latency and bar on a daemon reading an `aacmm-daemon emulate`
+  arm it does not control (as a real arm), which fires the probe itself every 50 ms;
+- the CPU of the daemon and its emulated arm's process at 1 kHz with one default-rate
+  WebSocket client, against a process running the same emulator and only a bare pty read
+  loop (the bar: <= 3x);
 - live points per second one WebSocket client receives unthrottled (?rate_hz=0), against the
   frame rate the arm produces, at the default 1 kHz and at a 10 kHz emulated arm;
 - POST /v1/calibrations latency for 50 and 2,000 points, against calling identify() on the
@@ -218,13 +221,21 @@ class BareCommits:
 
 
 def process_cpu_s(pid: int) -> float:
-    """User + system CPU seconds of a process so far, from /proc."""
+    """User + system CPU seconds so far of a process and its live child processes (the
+    daemon's emulated arm runs in one), from /proc."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    own = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    children = [
+        int(child)
+        for task in Path(f"/proc/{pid}/task").iterdir()
+        for child in (task / "children").read_text().split()
+    ]
+    return own + sum(process_cpu_s(child) for child in children)
 
 
 async def daemon_cpu_percent(base: str, pid: int, seconds: float) -> float:
-    """The daemon's CPU (percent of one core) while one default-rate client reads the stream."""
+    """The daemon's CPU with its emulated arm's (percent of one core) while one default-rate
+    client reads the stream."""
     async with websockets.connect(base.replace("http", "ws") + "/v1/points/stream") as ws:
         await ws.recv()
         cpu, started = process_cpu_s(pid), time.monotonic()
@@ -370,7 +381,7 @@ def main() -> None:
             commit = percentiles(commits.samples)
             commits.close()
             bar = 3 * commit[1] + 2
-            print(f"the emulated arm in its own process, firing every 50 ms ({triggers} triggers)")
+            print(f"an `emulate` arm on --serial, firing every 50 ms ({triggers} triggers)")
             print(
                 f"  trigger -> WS from latch   p50 {latch[0]:6.2f} ms  p99 {latch[1]:6.2f} ms; "
                 f"bare commit after each p50 {commit[0]:6.2f} ms  p99 {commit[1]:6.2f} ms; "

@@ -21,7 +21,7 @@ if TYPE_CHECKING:
     from aacmm_daemon.api.connections import ConnectionGate
     from aacmm_daemon.api.read_limits import ReadLimit
     from aacmm_daemon.driver import ArmLink, PointPipeline
-    from aacmm_daemon.emulator import EmulatedArm
+    from aacmm_daemon.emulator.process import ArmProcess
 
 
 @dataclass
@@ -35,7 +35,8 @@ class AppContext:
     capture: CaptureService
     calibrations: CalibrationService
     url: str
-    emulator: EmulatedArm | None = None
+    emulator: ArmProcess | None = None
+    """The emulated arm's controls (its process), in emulator mode only."""
     security: SecurityPolicy = field(default_factory=SecurityPolicy)
     started: float = field(default_factory=time.time)
     connections: ConnectionGate | None = None

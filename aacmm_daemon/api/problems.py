@@ -21,7 +21,7 @@ from starlette.routing import Match
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from aacmm_daemon.api.models.common import Response
-from aacmm_daemon.emulator import ArmConfigError, MotionError
+from aacmm_daemon.emulator import ArmConfigError, EmulatorProcessError, MotionError
 from aacmm_daemon.kinematics import CalibrationError, ParameterSetError
 from aacmm_daemon.kinematics.inverse import InverseKinematicsError
 from aacmm_daemon.services import (
@@ -126,6 +126,7 @@ _MAPPED: tuple[tuple[type[Exception], int, str], ...] = (
     (ConflictError, 409, "conflict"),
     (NoLivePointError, 503, "no-live-point"),
     (StoreClosedError, 503, "shutting-down"),
+    (EmulatorProcessError, 503, "emulator-unavailable"),
     (StoreFullError, 507, "insufficient-storage"),
     (CalibrationError, 422, "calibration-input"),
     (VerificationError, 422, "verification-input"),

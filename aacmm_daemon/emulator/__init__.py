@@ -13,16 +13,19 @@ from aacmm_daemon.emulator.device import DeviceEngine, EngineStats
 from aacmm_daemon.emulator.faults import FaultConfigError, FaultInjector, Faults
 from aacmm_daemon.emulator.motion import HeldPose, MotionError, PoseSequence, SmoothTrajectory
 from aacmm_daemon.emulator.port import PortStats, PtyEmulator
+from aacmm_daemon.emulator.process import ArmProcess, EmulatorProcessError
 from aacmm_daemon.emulator.pty_link import PtyLinkError
 from aacmm_daemon.emulator.trigger_timer import TriggerTimer
 
 __all__ = [
     "ArmConfigError",
     "ArmEvent",
+    "ArmProcess",
     "ButtonEdge",
     "DeviceClock",
     "DeviceEngine",
     "EmulatedArm",
+    "EmulatorProcessError",
     "EngineStats",
     "EventIdsExhaustedError",
     "FaultConfigError",

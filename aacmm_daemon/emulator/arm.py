@@ -173,6 +173,18 @@ class EmulatedArm:
         self._error_code = 0
         self._wakers: list[Callable[[], None]] = []
 
+    def __getstate__(self) -> dict[str, object]:
+        """A copy for another process (``serve --emulator`` runs the arm in one of its own):
+        the same boot, clock, motion and events; the lock and the wakers are this process's."""
+        state = dict(self.__dict__)
+        del state["_lock"], state["_wakers"]
+        return state
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.RLock()
+        self._wakers = []
+
     # -- time ------------------------------------------------------------------------------
     def now(self) -> float:
         return self.clock.now()

@@ -64,8 +64,8 @@ def clean_environment(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def start_daemon(tmp: Path, *extra: str) -> RunningDaemon:
     config = tmp / "config.toml"
-    # The emulator runs in this test process, beside the test's own client and the daemon: on
-    # a machine loaded to twice its cores it can miss its frames for most of a second.
+    # The emulated arm has a process of its own, but on a machine loaded to twice its cores it
+    # can still miss its frames for most of a second.
     config.write_text('log_level = "WARNING"\nstale_timeout_s = 2.5\n')
     data_dir = tmp / "data"
     argv = ["serve", "--config", str(config), "--data-dir", str(data_dir), "--http-port", "0"]

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import socket
 from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
 import pytest
-from api_helpers import RunningDaemon, clean_environment, start_daemon
+from api_helpers import RunningDaemon, clean_environment, problem, start_daemon
 
 from aacmm_daemon.kinematics import ParameterSet
 
@@ -134,5 +136,25 @@ def test_emulator_options_come_from_the_config_file_and_the_flags(
         assert arm.q_deg().tolist() == [1, 2, 3, 4, 5, 6]  # the file's pose, no flag given
         with running.client() as http:
             assert http.get("/v1/emulator/pose").json() == {"q_deg": [1, 2, 3, 4, 5, 6]}
+    finally:
+        running.stop()
+
+
+def test_the_emulated_arm_runs_in_its_own_process_and_its_death_is_a_503(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    clean_environment(monkeypatch)
+    running = start_daemon(tmp_path, "--emulator", "--pose", "1,2,3,4,5,6")
+    try:
+        arm = running.context.emulator
+        assert arm.pid is not None and arm.pid != os.getpid()
+        with running.client() as http:
+            assert http.post("/v1/emulator/trigger").json() == {"event_id": 1}
+            os.kill(arm.pid, signal.SIGKILL)
+            gone = problem(http.post("/v1/emulator/trigger"), 503)
+            assert gone["type"].endswith(":emulator-unavailable")
+            assert "has ended" in gone["detail"]
+            assert problem(http.get("/v1/emulator/truth"), 503)
+            assert http.get("/healthz").status_code == 200  # the daemon itself lives on
     finally:
         running.stop()

@@ -25,12 +25,12 @@ from aacmm_daemon.api.models.scenarios import (
     ScenarioRequest,
 )
 from aacmm_daemon.api.problems import Problem
-from aacmm_daemon.emulator import EmulatedArm
+from aacmm_daemon.emulator.process import ArmProcess
 from aacmm_daemon.services import NotFoundError
 from aacmm_daemon.services.scenarios import cone_plan, length_bar_plan, sphere_plan
 
 
-async def emulated_arm(context: Context) -> EmulatedArm:
+async def emulated_arm(context: Context) -> ArmProcess:
     if context.emulator is None:
         raise NotFoundError(
             "the emulator routes exist only when the daemon runs with 'serve --emulator'"
@@ -38,7 +38,7 @@ async def emulated_arm(context: Context) -> EmulatedArm:
     return context.emulator
 
 
-Arm = Annotated[EmulatedArm, Depends(emulated_arm)]
+Arm = Annotated[ArmProcess, Depends(emulated_arm)]
 
 
 def build_router(include_in_schema: bool) -> APIRouter:

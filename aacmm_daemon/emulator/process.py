@@ -1,0 +1,230 @@
+"""The emulated arm in a process of its own: what ``serve --emulator`` runs.
+
+A real arm is a device of its own; its firmware does not share the daemon's interpreter. Run
+inside the daemon, the emulator's sample generation (about a fifth of a core at 1 kHz) takes
+turns at one GIL with the daemon's reader, store writer and event loop, and a trigger waits
+for them. In a child process the arm has an interpreter of its own and still reaches the
+daemon only through the wire protocol on a real pty, as hardware does.
+
+The daemon keeps a control channel to the child for the ``/v1/emulator/*`` routes (move it,
+press the probe or a button, read the reference truth): one request, one answer, in order.
+The child is started fresh (``spawn``), so it inherits none of the daemon's threads, sockets
+or store; it ends when asked, and by itself when the daemon is gone (its end of the channel
+reads end-of-file), so even a ``kill -9`` of the daemon leaves no arm behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import multiprocessing
+import pickle
+import signal
+import threading
+from collections.abc import Sequence
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from aacmm_daemon.emulator.options import EmulatorSetup
+from aacmm_daemon.kinematics import ParameterSet
+
+START_TIMEOUT_S = 60.0
+"""How long a child may take to import, open its pty and answer (a loaded machine is slow)."""
+STOP_TIMEOUT_S = 10.0
+
+log = logging.getLogger(__name__)
+
+_CONTROLS = frozenset(
+    {
+        "seed",
+        "serial",
+        "truth",
+        "q_deg",
+        "set_pose",
+        "trigger",
+        "true_point",
+        "press",
+        "release",
+        "set_error_code",
+        "set_encoder_error",
+    }
+)
+"""What the daemon may ask of the arm: its identity and the controls a person has."""
+
+
+class EmulatorProcessError(RuntimeError):
+    """The emulated arm's process did not start, or it has ended."""
+
+
+class ArmProcess:
+    """An emulated arm on a pty at ``link``, served by a child process, and its controls.
+
+    The controls mirror ``EmulatedArm``'s (the same names, arguments and errors), so the API
+    does not care in which process the arm runs. They are safe to call from any thread.
+    """
+
+    def __init__(self, setup: EmulatorSetup, link: Path, *, log_level: str = "INFO") -> None:
+        self._setup = setup
+        self.link = link
+        self._log_level = log_level
+        self._connection: Connection | None = None
+        self._process: multiprocessing.process.BaseProcess | None = None
+        self._lock = threading.Lock()
+        self.path: str | None = None
+        """The pty's slave path the child opened (the symlink ``link`` points at it)."""
+        self.seed = setup.arm.seed
+        self.serial = setup.arm.serial
+
+    def start(self, timeout_s: float = START_TIMEOUT_S) -> str:
+        """Start the child and wait until its pty is open; the slave path."""
+        context = multiprocessing.get_context("spawn")
+        ours, theirs = context.Pipe()
+        process = context.Process(
+            target=serve_arm,
+            args=(self._setup, self.link, theirs, self._log_level),
+            name="aacmm-emulator",
+            daemon=True,
+        )
+        process.start()
+        theirs.close()  # the child holds the only other end: it sees EOF if the daemon dies
+        self._connection, self._process = ours, process
+        try:
+            if not ours.poll(timeout_s):
+                raise EmulatorProcessError(f"the emulated arm did not start in {timeout_s:g} s")
+            outcome, detail = ours.recv()
+        except (EOFError, OSError):
+            outcome, detail = "failed", "the emulated arm's process ended while starting"
+        except EmulatorProcessError:
+            self.stop()
+            raise
+        if outcome != "ready":
+            self.stop()
+            raise EmulatorProcessError(detail)
+        self.path = detail
+        return detail
+
+    def stop(self, timeout_s: float = STOP_TIMEOUT_S) -> None:
+        """Ask the child to close its pty and end; safe to call twice."""
+        connection, process = self._connection, self._process
+        if process is None or connection is None:
+            return
+        with self._lock:
+            with contextlib.suppress(OSError):  # it may have ended already
+                connection.send(("stop", ()))
+            connection.close()
+        process.join(timeout_s)
+        if process.is_alive():
+            log.warning("the emulated arm's process did not stop in %g s: killing it", timeout_s)
+            process.kill()
+            process.join()
+        self._process = None
+
+    @property
+    def running(self) -> bool:
+        return self._process is not None and self._process.is_alive()
+
+    @property
+    def pid(self) -> int | None:
+        return None if self._process is None else self._process.pid
+
+    # -- the controls (EmulatedArm's) -------------------------------------------------------
+    @property
+    def truth(self) -> ParameterSet:
+        """The arm's true geometry (at its temperature now, when it has a profile)."""
+        return self._call("truth")
+
+    def q_deg(self) -> np.ndarray:
+        return self._call("q_deg")
+
+    def set_pose(self, q_deg: Sequence[float] | np.ndarray) -> None:
+        self._call("set_pose", tuple(float(q) for q in q_deg))
+
+    def trigger(self) -> int:
+        return self._call("trigger")
+
+    def true_point(self) -> np.ndarray:
+        return self._call("true_point")
+
+    def press(self, button: int) -> None:
+        self._call("press", button)
+
+    def release(self, button: int) -> None:
+        self._call("release", button)
+
+    def set_error_code(self, code: int) -> None:
+        self._call("set_error_code", code)
+
+    def set_encoder_error(self, joint: int, active: bool = True) -> None:
+        self._call("set_encoder_error", joint, active)
+
+    def _call(self, name: str, *args: Any) -> Any:
+        with self._lock:
+            connection = self._connection
+            if connection is None or connection.closed:
+                raise EmulatorProcessError("the emulated arm is not running")
+            try:
+                connection.send((name, args))
+                outcome, value = connection.recv()
+            except (EOFError, OSError):
+                process = self._process
+                code = None if process is None else process.exitcode
+                raise EmulatorProcessError(
+                    f"the emulated arm's process has ended (exit code {code})"
+                ) from None
+        if outcome == "error":
+            raise value
+        return value
+
+
+def serve_arm(setup: EmulatorSetup, link: Path, connection: Connection, log_level: str) -> None:
+    """The child's whole life: open the pty, serve the arm, answer controls until told to stop
+    or until the daemon's end of the channel closes."""
+    from aacmm_daemon.emulator.port import PtyEmulator
+    from aacmm_daemon.emulator.trigger_timer import TriggerTimer
+    from aacmm_daemon.logs import configure_logging
+
+    # The daemon stops the arm itself; a Ctrl-C or a SIGTERM to the whole group must not kill
+    # the arm under a daemon that is still shutting down.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    configure_logging(log_level)
+    arm = setup.arm
+    port = PtyEmulator(arm, link=link, faults=setup.faults)
+    try:
+        port.start()
+    except OSError as exc:
+        connection.send(("failed", f"cannot open a pty for the emulated arm at {link}: {exc}"))
+        return
+    every = setup.options.trigger_every_s
+    timer = None if every is None else TriggerTimer(arm, every).start()
+    try:
+        connection.send(("ready", port.path))
+        while True:
+            try:
+                name, args = connection.recv()
+            except (EOFError, OSError):
+                return  # the daemon is gone
+            if name == "stop":
+                return
+            outcome, value = _answer(arm, name, args)
+            try:
+                connection.send((outcome, value))
+            except (pickle.PicklingError, TypeError, AttributeError):
+                connection.send(("error", EmulatorProcessError(f"{name}: {value!r}")))
+    finally:
+        if timer is not None:
+            timer.stop()
+        port.stop()
+
+
+def _answer(arm: Any, name: str, args: tuple[Any, ...]) -> tuple[str, Any]:
+    if name not in _CONTROLS:
+        return "error", EmulatorProcessError(f"the emulated arm has no control {name!r}")
+    try:
+        value = getattr(arm, name)
+        return "ok", value(*args) if callable(value) else value
+    except Exception as exc:  # the arm's own errors (bad pose, bad button) go back as they are
+        return "error", exc
