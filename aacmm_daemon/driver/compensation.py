@@ -167,8 +167,11 @@ class Compensator:
         else:
             q_deg = self.joint_angles(counts)
             q_rad = np.radians(q_deg)
-            xyz = active.model.points_rad(q_rad)
-            ijk = active.axis.ijk_rad(q_rad)
+            # A set whose numbers overflow gives non-finite points, which the API and the
+            # stream refuse and count: that is the report, not a RuntimeWarning per batch.
+            with np.errstate(over="ignore", invalid="ignore"):
+                xyz = active.model.points_rad(q_rad)
+                ijk = active.axis.ijk_rad(q_rad)
         batch = PointBatch(
             active.parameter_set_id,
             samples["seq"].copy(),

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
 from aacmm_daemon.driver import ActiveModel, CompensationError, Compensator
-from aacmm_daemon.kinematics import paper_truth, probe_points
+from aacmm_daemon.kinematics import ParameterSet, paper_truth, probe_points
 from firmware_protocol import SAMPLE_RECORD
 
 CPR = 1 << 24
@@ -57,6 +59,20 @@ def test_points_equal_probe_points_on_both_paths(n: int) -> None:
     np.testing.assert_allclose(batch.q_deg, q, rtol=0, atol=1e-12)
     np.testing.assert_allclose(batch.xyz_mm, probe_points(paper_truth(), q), rtol=0, atol=1e-9)
     np.testing.assert_array_equal(batch.counts, counts)
+
+
+@pytest.mark.parametrize("n", [3, 500])
+def test_a_set_that_overflows_gives_non_finite_points_without_warnings(n: int) -> None:
+    """The stream and the API refuse and count such points; numpy need not warn per batch."""
+    document = paper_truth().to_dict()
+    for joint in document["joints"][:3]:
+        joint["a_mm"] = joint["d_mm"] = 1.7e308
+    active = ActiveModel.build(2, ParameterSet.from_dict(document))
+    counts = np.random.default_rng(n).integers(0, CPR, size=(n, 6))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        batch, _ = compute(Compensator((CPR,) * 6), records(counts), active)
+    assert not np.isfinite(batch.xyz_mm).all()
 
 
 def test_encoder_error_frames_yield_no_point() -> None:
