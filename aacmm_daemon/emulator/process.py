@@ -39,8 +39,6 @@ log = logging.getLogger(__name__)
 
 _CONTROLS = frozenset(
     {
-        "seed",
-        "serial",
         "truth",
         "q_deg",
         "set_pose",
@@ -52,7 +50,7 @@ _CONTROLS = frozenset(
         "set_encoder_error",
     }
 )
-"""What the daemon may ask of the arm: its identity and the controls a person has."""
+"""What the daemon may ask of the arm: its true geometry and the controls a person has."""
 
 
 class EmulatorProcessError(RuntimeError):
@@ -67,7 +65,7 @@ class ArmProcess:
     """
 
     def __init__(self, setup: EmulatorSetup, link: Path, *, log_level: str = "INFO") -> None:
-        self._setup = setup
+        self._setup: EmulatorSetup | None = setup
         self.link = link
         self._log_level = log_level
         self._connection: Connection | None = None
@@ -80,6 +78,8 @@ class ArmProcess:
 
     def start(self, timeout_s: float = START_TIMEOUT_S) -> str:
         """Start the child and wait until its pty is open; the slave path."""
+        if self._setup is None:
+            raise RuntimeError("this ArmProcess was already started; make a new one")
         context = multiprocessing.get_context("spawn")
         ours, theirs = context.Pipe()
         process = context.Process(
@@ -88,7 +88,15 @@ class ArmProcess:
             name="aacmm-emulator",
             daemon=True,
         )
-        process.start()
+        try:
+            process.start()
+        except (pickle.PicklingError, TypeError, AttributeError) as exc:
+            ours.close()
+            theirs.close()
+            raise EmulatorProcessError(
+                f"the emulated arm cannot be handed to a process of its own: {exc}"
+            ) from None
+        self._setup = None  # the arm is the child's now; this copy would only go stale
         theirs.close()  # the child holds the only other end: it sees EOF if the daemon dies
         self._connection, self._process = ours, process
         try:
@@ -133,7 +141,8 @@ class ArmProcess:
     # -- the controls (EmulatedArm's) -------------------------------------------------------
     @property
     def truth(self) -> ParameterSet:
-        """The arm's true geometry (at its temperature now, when it has a profile)."""
+        """The arm's true geometry (with its thermal block when it has a temperature profile),
+        on which the emulator's scenarios are planned."""
         return self._call("truth")
 
     def q_deg(self) -> np.ndarray:

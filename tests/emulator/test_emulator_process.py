@@ -132,6 +132,14 @@ def test_a_pty_that_cannot_be_made_is_a_clear_start_error(arm: EmulatedArm, tmp_
     assert not process.running
 
 
+def test_an_arm_that_cannot_leave_this_process_is_a_clear_start_error(tmp_path: Path) -> None:
+    arm = EmulatedArm(time_source=lambda: 1000.0)  # a test's clock cannot cross processes
+    process = ArmProcess(setup_for(arm), tmp_path / "arm")
+    with pytest.raises(EmulatorProcessError, match="cannot be handed to a process of its own"):
+        process.start(START_S)
+    assert not process.running and not (tmp_path / "arm").exists()
+
+
 def test_the_arm_ends_with_its_daemon_even_on_kill_9(tmp_path: Path) -> None:
     """The child's end of the channel reads end-of-file when its parent dies in any way."""
     script = textwrap.dedent(
