@@ -20,6 +20,7 @@ LONGEST_FIRST = (
     "docs/test_readme.py",
     "console/test_console_calibration.py",
     "console/test_console_check.py",
+    "api/test_api_contract_token.py",
     "api/test_api_restart_events.py",
     "api/test_api_verification_procedures.py",
     "emulator/test_emulator_cli.py",
