@@ -27,6 +27,7 @@ from aacmm_daemon.kinematics.diagnostics import (
 from aacmm_daemon.kinematics.jacobian import column_index
 from aacmm_daemon.kinematics.observations import ObservationBlock
 from aacmm_daemon.kinematics.parameters import ParameterSet
+from aacmm_daemon.kinematics.point_residuals import PointResiduals
 from aacmm_daemon.kinematics.robust import RobustFit
 from aacmm_daemon.kinematics.workspace import Workspace
 
@@ -49,43 +50,34 @@ class Assessment:
     errors: Sequence[np.ndarray]
 
     @cached_property
+    def point_residuals(self) -> PointResiduals:
+        """Every point's entry of the report, as columns."""
+        return _point_residuals(self.fit, self.errors)
+
+    @cached_property
     def points(self) -> list[dict[str, Any]]:
-        """Every point's entry of the report, built when the report is (2,000 dicts cost)."""
-        return _point_entries(self.fit, self.errors)
+        """Every point's entry of the report, built when asked for (2,000 dicts cost)."""
+        return list(self.point_residuals)
 
 
-def _point_entries(
+def _point_residuals(
     fit: RobustFit, errors: Sequence[np.ndarray], only: np.ndarray | None = None
-) -> list[dict[str, Any]]:
+) -> PointResiduals:
     """Report entries of the points (not distances), or of those the mask `only` selects."""
     groups = fit.groups
-    if only is not None and not only.any():
-        return []
     mine = np.flatnonzero(groups.rejectable)
     if only is None:
-        numbers = list(range(len(mine)))
+        numbers = np.arange(len(mine))
     else:
         chosen = only[mine]
-        numbers, mine = np.flatnonzero(chosen).tolist(), mine[chosen]
-    outlier = fit.outliers[mine].tolist()
-    weights = fit.weights[mine].tolist()
-    t = fit.standardised[mine].tolist()
+        numbers, mine = np.flatnonzero(chosen), mine[chosen]
     residuals = np.zeros((len(mine), 3))
     for b, block_errors in enumerate(errors):
         where = groups.block[mine] == b
         residuals[where] = block_errors[groups.local[mine][where]]
-    return [
-        {
-            "index": number,
-            "session_id": None,
-            "point_id": None,
-            "residual_mm": residual,
-            "weight": weights[k],
-            "outlier": outlier[k],
-            "standardised": t[k],
-        }
-        for k, (number, residual) in enumerate(zip(numbers, residuals.tolist(), strict=True))
-    ]
+    return PointResiduals(
+        numbers, residuals, fit.weights[mine], fit.outliers[mine], fit.standardised[mine]
+    )
 
 
 def _robust_summary(fit: RobustFit) -> dict[str, Any]:
@@ -120,7 +112,7 @@ def assess(
     solution = fit.solution
     unknowns = [*kept, *artefact_names]
     dof = fit.rows_used - len(unknowns)
-    flagged = _point_entries(fit, errors, only=fit.outliers)
+    flagged = _point_residuals(fit, errors, only=fit.outliers)
     poses = int(sum(b.poses for b in blocks))
     warnings: list[dict[str, Any]] = []
     nuisance = len(artefact_names)

@@ -102,9 +102,11 @@ class IdentificationResult:
     def kinds(self) -> tuple[str, ...]:
         return self.structure.kinds
 
-    def to_dict(self) -> dict[str, Any]:
-        """The calibration report JSON of docs/interfaces.md (and a little more)."""
-        return report_dict(self)
+    def to_dict(self, *, point_columns: bool = False) -> dict[str, Any]:
+        """The calibration report JSON of docs/interfaces.md (and a little more); with
+        `point_columns` its `points` are a PointResiduals, the same entries as columns (for
+        whoever writes them as columns: the store, the HTTP response)."""
+        return report_dict(self, point_columns=point_columns)
 
 
 @dataclass(frozen=True)

@@ -36,8 +36,9 @@ def _temperatures(parameters: ParameterSet) -> list[float] | None:
     return list(thermal.temperatures_c)
 
 
-def report_dict(result: IdentificationResult) -> dict[str, Any]:
-    """Everything a technician or a later audit needs, in mm and degrees."""
+def report_dict(result: IdentificationResult, *, point_columns: bool = False) -> dict[str, Any]:
+    """Everything a technician or a later audit needs, in mm and degrees; with
+    `point_columns` its `points` are the entries as columns (a PointResiduals), not dicts."""
     nominal, identified, trust = result.nominal, result.parameters, result.assessment
     table = [
         {
@@ -89,7 +90,7 @@ def report_dict(result: IdentificationResult) -> dict[str, Any]:
         "residuals": result.residuals,
         "artefacts": list(result.artefacts),
         "warnings": list(trust.warnings),
-        "points": list(trust.points),
+        "points": trust.point_residuals if point_columns else list(trust.points),
         "covariance": trust.covariance,
         "predicted_error_mm": trust.predicted_error_mm,
         "variance_components": list(trust.variance_components),

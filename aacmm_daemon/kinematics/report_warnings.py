@@ -23,7 +23,7 @@ Thresholds come from the fit itself, never from a fixed number of microns:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -178,7 +178,7 @@ def weak_identifiability(design: Design) -> dict[str, Any] | None:
     }
 
 
-def outliers(points: list[dict[str, Any]], mode: str, robust: bool) -> dict[str, Any] | None:
+def outliers(points: Iterable[Mapping[str, Any]], mode: str, robust: bool) -> dict[str, Any] | None:
     flagged = [p for p in points if p["outlier"]]
     if not flagged:
         return None

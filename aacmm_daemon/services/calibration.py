@@ -21,6 +21,7 @@ from threadpoolctl import ThreadpoolController
 from aacmm_daemon.kinematics import ParameterSet
 from aacmm_daemon.kinematics import identify as identify_geometry
 from aacmm_daemon.kinematics.guidance import suggest_poses
+from aacmm_daemon.kinematics.point_residuals import PointResiduals
 from aacmm_daemon.kinematics.report_warnings import outliers as outliers_warning
 from aacmm_daemon.kinematics.thermal import at_readings
 from aacmm_daemon.services.errors import ActivationRefusedError, InvalidInputError, NotFoundError
@@ -43,11 +44,12 @@ def _identify_input(data: ObservationData) -> object:
 def cycles_deferred() -> Iterator[None]:
     """No cyclic garbage collection while a calibration builds and stores its report.
 
-    The report's thousands of per-point dicts and lists set off a collection every 700 of
-    them (1.2 ms a calibration at the median), now and then a full one over the daemon's
-    whole heap (100 ms); they hold no cycles and are freed by reference counting once the
-    response is written, so a collection after that (the route defers it until then) finds
-    nothing left to promote. Nesting and other threads are safe: only the call that found
+    A report's thousands of per-point dicts and lists (made when the response body is
+    written; the service keeps them as columns) set off a collection every 700 of them (1.2
+    ms a calibration at the median), now and then a full one over the daemon's whole heap
+    (100 ms); they hold no cycles and are freed by reference counting once the response is
+    written, so a collection after that (the route defers it until then) finds nothing left
+    to promote. Nesting and other threads are safe: only the call that found
     collection enabled enables it again.
     """
     enabled = gc.isenabled()
@@ -61,17 +63,15 @@ def cycles_deferred() -> Iterator[None]:
 
 def _label_points(report: dict[str, Any], data: ObservationData) -> None:
     """Give the report's points their session and point ids, so a client can delete one."""
-    points = report["points"]
+    points: PointResiduals = report["points"]
     sessions, ids = data.point_ids()
     if len(ids) != len(points):
         return
-    for entry, session_id, point_id in zip(points, sessions, ids, strict=True):
-        entry["session_id"] = session_id
-        entry["point_id"] = point_id
+    report["points"] = points = points.labelled(sessions, ids)
     if not any(w["code"] == "outliers" for w in report["warnings"]):
         return
     robust = report["robust"]
-    relabelled = outliers_warning(points, robust["mode"], robust["applied"])
+    relabelled = outliers_warning(points.flagged(), robust["mode"], robust["applied"])
     report["warnings"] = [
         relabelled if w["code"] == "outliers" and relabelled else w for w in report["warnings"]
     ]
@@ -131,7 +131,7 @@ class CalibrationService:
         candidate = result.parameters.with_extras(
             name=f"calibration of session {sessions}", nominal_parameter_set_id=nominal_id
         )
-        body = result.to_dict()
+        body = result.to_dict(point_columns=True)
         _label_points(body, fit)
         artefacts = fit.artefacts + ([] if validation is None else validation.artefacts)
         checked = (

@@ -97,7 +97,9 @@ class History:
         the writer thread, inside the transaction that allotted the id, and checked there.
         The returned calibration holds that document itself, not a parse of what was written,
         unless something in it had to be converted (arrays): so give JSON types (dict with
-        str keys, list, str, int, float, bool, None) and it equals what a read gives.
+        str keys, list, str, int, float, bool, None) and it equals what a read gives. Its
+        `points` may also be entries held as columns (report_points.PointColumns, such as
+        kinematics' PointResiduals), stored without making a dict of each.
         """
         return self._db.write(
             results.add_calibration_with_set,

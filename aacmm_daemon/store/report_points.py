@@ -5,14 +5,17 @@ in every entry; the commit that makes it durable writes (and fsyncs) every byte,
 parses every byte again. As columns (int64 ids, float64 residuals and figures, one byte per
 outlier flag) the points take 130 kB and are written and read with one numpy call per column.
 Only entries of exactly the shape a calibration writes are stored so, and only with finite
-numbers; anything else stays in the JSON, which refuses NaN and Infinity as before.
+numbers; anything else stays in the JSON, which refuses NaN and Infinity as before. Entries
+may come as dicts or already as columns (`PointColumns`: what the calibration service hands
+over), which are written as they are.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from itertools import chain
 from operator import itemgetter
-from typing import Any
+from typing import Any, Protocol, cast, runtime_checkable
 
 import numpy as np
 
@@ -27,16 +30,28 @@ FORMAT = b"\x01"
 _ROW_BYTES = 3 * 8 + 5 * 8 + 1
 _ENTRY = itemgetter(*KEYS)
 _KEY_LIST = list(KEYS)
+_DTYPES = dict(zip(KEYS, map(np.dtype, ("i8", "i8", "i8", "f8", "f8", "?", "f8")), strict=True))
+"""A column's dtype, exactly, when the entries come as columns."""
 _TYPES = [int, int, int, list, float, bool, float]
 """An entry's value types, exactly (bool is not an int here, nor an int a float)."""
+
+
+@runtime_checkable
+class PointColumns(Protocol):
+    """Entries already held as columns (kinematics' PointResiduals): arrays by entry key."""
+
+    def columns(self) -> Mapping[str, np.ndarray | None]: ...
 
 
 def encode(points: Any) -> bytes | None:
     """The entries as columns, or None when they are not all of the calibration's shape.
 
-    Every check is one pass in C over all entries (keys in order, then value types), not
+    Entries given as columns are written as they are (0.05 ms for 2,000, not 2). For dicts,
+    every check is one pass in C over all entries (keys in order, then value types), not
     Python code per entry: 2 ms for 2,000 entries, about what writing them as JSON took.
     """
+    if isinstance(points, PointColumns):
+        return _encode_columns(points.columns())
     if type(points) is not list or not points or set(map(type, points)) != {dict}:
         return None
     count = len(points)
@@ -62,6 +77,28 @@ def encode(points: Any) -> bytes | None:
     if not np.isfinite(floats).all():
         return None
     return b"".join((FORMAT, ids.tobytes(), floats.tobytes(), bytes(flat[5::7])))
+
+
+def _encode_columns(columns: Mapping[str, np.ndarray | None]) -> bytes | None:
+    """`encode` of entries held as columns: int64 ids (none missing), an (n, 3) float64
+    residual, float64 weights and standardised residuals, bool outlier flags; or None."""
+    given = [columns.get(key) for key in KEYS]
+    if any(column is None for column in given):
+        return None
+    found = cast(list[np.ndarray], given)
+    index, session_id, point_id, residual, weight, outlier, standardised = found
+    count = len(index)
+    shapes = {key: (count, 3) if key == "residual_mm" else (count,) for key in KEYS}
+    if not count or any(
+        column.dtype != _DTYPES[key] or column.shape != shapes[key]
+        for key, column in zip(KEYS, found, strict=True)
+    ):
+        return None
+    numbers = np.concatenate((residual.reshape(-1), weight, standardised))
+    if not np.isfinite(numbers).all():
+        return None
+    ids = np.array((index, session_id, point_id), dtype="<i8")
+    return b"".join((FORMAT, ids.tobytes(), numbers.astype("<f8").tobytes(), outlier.tobytes()))
 
 
 def decode(packed: bytes) -> list[dict[str, Any]]:

@@ -7,11 +7,14 @@ import json
 import math
 import sqlite3
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
+import numpy as np
 import pydantic_core
 import pytest
 
+from aacmm_daemon.kinematics.point_residuals import PointResiduals
 from aacmm_daemon.services.observations import Contribution, ObservationData
 from aacmm_daemon.store import InvalidRecordError, Store, StoreError, report_points
 from aacmm_daemon.store.migrations import MIGRATIONS, migrate
@@ -153,3 +156,74 @@ def test_point_labels_follow_the_report_order_of_observations() -> None:
     sessions, ids = data.point_ids()
     assert ids == [10, 11, 12, 30, 31, 50, 51, 52, 53]
     assert sessions == [1, 1, 1, 3, 3, 5, 5, 5, 5]
+
+
+def _columns(entries: list[dict[str, Any]]) -> PointResiduals:
+    """The entries as kinematics hands them over: columns."""
+    return PointResiduals(
+        [e["index"] for e in entries],
+        np.array([e["residual_mm"] for e in entries]),
+        np.array([e["weight"] for e in entries]),
+        np.array([e["outlier"] for e in entries]),
+        np.array([e["standardised"] for e in entries]),
+        [e["session_id"] for e in entries],
+        [e["point_id"] for e in entries],
+    )
+
+
+def test_entries_given_as_columns_are_stored_to_the_same_bytes() -> None:
+    entries = [_entry(k) for k in range(30)]
+    packed = report_points.encode(_columns(entries))
+    assert packed == report_points.encode(entries)
+    assert report_points.decode(packed) == entries
+
+
+def test_columns_without_ids_or_finite_numbers_are_left_to_the_json() -> None:
+    entries = [_entry(k) for k in range(3)]
+    unlabelled = _columns(entries).columns()
+    unlabelled["session_id"] = None
+    bad = {**_columns(entries).columns(), "weight": np.array([1.0, math.nan, 1.0])}
+    wrong_type = {**_columns(entries).columns(), "outlier": np.array([0, 1, 0])}
+    short = {**_columns(entries).columns(), "standardised": np.ones(2)}
+    for columns in (unlabelled, bad, wrong_type, short, {}):
+        held = SimpleNamespace(columns=lambda columns=columns: columns)
+        assert report_points.encode(held) is None
+    assert report_points.encode(_columns([])) is None
+
+
+def test_a_report_with_columns_is_stored_as_with_dicts(store: Store, db_path: Path) -> None:
+    session = store.create_session("fit", kind="reference").id
+    entries = [_entry(k) for k in range(20)]
+    store.add_calibration_with_set(PARAMETERS, "", _report(entries), [session], [])
+    as_dicts = _stored(db_path)
+    _, calibration = store.add_calibration_with_set(
+        PARAMETERS, "", _report(_columns(entries)), [session], []
+    )
+    assert _stored(db_path) == (
+        as_dicts[0].replace('"identified":1', '"identified":2'),
+        as_dicts[1],
+    )
+    read = store.calibration(calibration.id)
+    assert read == calibration and read.report["points"] == entries
+
+
+def test_columns_that_cannot_be_columns_go_to_the_json_as_dicts_would(
+    store: Store, db_path: Path
+) -> None:
+    session = store.create_session("fit", kind="reference").id
+    entries = [_entry(k) for k in range(3)]
+    unlabelled = _columns(entries)
+    unlabelled = PointResiduals(
+        **{k: v for k, v in unlabelled.columns().items() if k not in ("session_id", "point_id")}
+    )
+    _, calibration = store.add_calibration_with_set(
+        PARAMETERS, "", _report(unlabelled), [session], []
+    )
+    text, packed = _stored(db_path)
+    assert packed is None and json.loads(text)["points"] == list(unlabelled)
+    assert store.calibration(calibration.id) == calibration
+    nan = {**_columns(entries).columns(), "residual_mm": np.full((3, 3), math.nan)}
+    with pytest.raises(InvalidRecordError, match="report cannot be stored as JSON"):
+        store.add_calibration_with_set(
+            PARAMETERS, "", _report(PointResiduals(**nan)), [session], []
+        )

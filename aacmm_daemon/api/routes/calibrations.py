@@ -20,6 +20,7 @@ from aacmm_daemon.api.models.calibrations import (
 from aacmm_daemon.api.models.parameters import ParameterRecordModel
 from aacmm_daemon.api.pagination import PageQuery, PathId
 from aacmm_daemon.api.problems import Problem
+from aacmm_daemon.kinematics.point_residuals import PointResiduals
 from aacmm_daemon.services.calibration import cycles_deferred
 from aacmm_daemon.store import CalibrationRecord
 
@@ -31,7 +32,11 @@ NOT_FOUND = {404: {"model": Problem, "description": "no such calibration or sess
 def _points_json(points: Any) -> bytes:
     """The points as JSON: orjson (a third of pydantic's time on 2,000 points) where it wrote
     no `null`, so had neither a None nor a NaN or Infinity (which it would write as null
-    silently); anything else, and whatever it refuses, as pydantic writes it."""
+    silently); anything else, and whatever it refuses, as pydantic writes it. Points held as
+    columns (PointResiduals) are made into their dicts first: orjson writes those faster
+    than anything that could write the columns to the same text in Python."""
+    if isinstance(points, PointResiduals):
+        points = list(points)
     try:
         written = orjson.dumps(points)
     except TypeError:
