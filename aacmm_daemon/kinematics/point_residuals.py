@@ -20,6 +20,9 @@ KEYS = ("index", "session_id", "point_id", "residual_mm", "weight", "outlier", "
 
 
 def _frozen(values: Any, dtype: type) -> np.ndarray:
+    """A read-only array of `values`: a column of another PointResiduals as it is."""
+    if isinstance(values, np.ndarray) and values.dtype == dtype and not values.flags.writeable:
+        return values
     array = np.array(values, dtype=dtype)
     array.setflags(write=False)
     return array

@@ -45,12 +45,13 @@ def report_dict(result: IdentificationResult, *, point_columns: bool = False) ->
             "name": name,
             "unit": external_unit(name),
             "role": _role(name, result),
-            "nominal": nominal.value(name),
-            "identified": identified.value(name),
-            "change": identified.value(name) - nominal.value(name),
+            "nominal": before,
+            "identified": after,
+            "change": after - before,
             "uncertainty": result.uncertainties.get(name),
         }
         for name in identified.names
+        for before, after in [(nominal.value(name), identified.value(name))]
     ]
     report: dict[str, Any] = {
         "model": model_label(identified.terms.blocks),

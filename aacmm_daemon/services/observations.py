@@ -138,17 +138,19 @@ class ObservationData:
             u is not None for u in self.reference_uncertainty_mm
         )
 
-    def point_ids(self) -> tuple[list[int], list[int]]:
-        """Session ids and point ids of every point, in the order the report's `points` lists
-        them: reference points, then seat touches, then sphere points."""
+    def point_ids(self) -> tuple[np.ndarray, np.ndarray]:
+        """Session ids and point ids (int64) of every point, in the order the report's `points`
+        lists them: reference points, then seat touches, then sphere points."""
         ordered = [
             c
             for observation in ("reference_points", "fixed_point", "sphere")
             for c in self.contributions
             if c.observation == observation
         ]
-        sessions = [s for c in ordered for s in itertools.repeat(c.session_id, len(c.point_ids))]
-        return sessions, [point for c in ordered for point in c.point_ids]
+        counts = [len(c.point_ids) for c in ordered]
+        sessions = np.repeat(np.array([c.session_id for c in ordered], dtype=np.int64), counts)
+        points = itertools.chain.from_iterable(c.point_ids for c in ordered)
+        return sessions, np.fromiter(points, np.int64, sum(counts))
 
     def consistency_rms_mm(self, parameters: ParameterSet) -> float:
         """Pooled rms (mm) of every residual the data defines without knowing the artefacts'

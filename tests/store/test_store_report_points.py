@@ -154,8 +154,9 @@ def test_point_labels_follow_the_report_order_of_observations() -> None:
         ]
     )
     sessions, ids = data.point_ids()
-    assert ids == [10, 11, 12, 30, 31, 50, 51, 52, 53]
-    assert sessions == [1, 1, 1, 3, 3, 5, 5, 5, 5]
+    assert ids.tolist() == [10, 11, 12, 30, 31, 50, 51, 52, 53]
+    assert sessions.tolist() == [1, 1, 1, 3, 3, 5, 5, 5, 5]
+    assert [part.tolist() for part in ObservationData().point_ids()] == [[], []]
 
 
 def _columns(entries: list[dict[str, Any]]) -> PointResiduals:
