@@ -228,15 +228,18 @@ def list_points(
     return [_point(row) for row in rows]
 
 
-_CALIBRATION_QUERY = """SELECT count(*), group_concat(id),
-        CAST(group_concat(calibration_f64, '') AS BLOB),
-        group_concat(CASE WHEN temperatures_c IS NOT NULL THEN id END), group_concat(temperatures_c)
-    FROM points WHERE session_id = ?"""
-"""A session's points as one row: their binary columns concatenated (group_concat copies the
-bytes as they are), so one `frombuffer` instead of Python objects per point (a 2,000-point
+_CALIBRATION_QUERY = """SELECT sessions.id, name, kind, artefact, sessions.created, closed_at,
+        count(points.id), group_concat(points.id), CAST(group_concat(calibration_f64, '') AS BLOB),
+        group_concat(CASE WHEN temperatures_c IS NOT NULL THEN points.id END),
+        group_concat(temperatures_c)
+    FROM sessions LEFT JOIN points ON points.session_id = sessions.id WHERE sessions.id = ?"""
+"""A session and its points as one row: their binary columns concatenated (group_concat copies
+the bytes as they are), so one `frombuffer` instead of Python objects per point (a 2,000-point
 session: 0.7 ms, not 14; JSON text parsed as one array took 3). Every column is aggregated in
 the same pass, so in the same order (the index's: by id, which is checked); temperatures
-(group_concat skips NULLs) come with the ids of the points that have them."""
+(group_concat skips NULLs) come with the ids of the points that have them. The session's own
+columns come in the same statement (its point count is the aggregate's): the first statement
+after another connection's commit reloads the pages it needs, and one is cheaper than two."""
 
 
 def _numbers(packed: bytes | None, count: int) -> np.ndarray:
@@ -252,13 +255,27 @@ def _numbers(packed: bytes | None, count: int) -> np.ndarray:
 def calibration_session(
     conn: sqlite3.Connection, session_id: int
 ) -> tuple[Session, CalibrationPoints] | None:
-    session = get_session(conn, session_id)
-    return None if session is None else (session, _calibration_points(conn, session_id))
+    """The session (as `get_session` gives it) and its points, or None if there is none."""
+    found = conn.execute(_CALIBRATION_QUERY, (session_id,)).fetchone()
+    if found[0] is None:
+        return None
+    count = found[6]
+    session = Session(
+        id=found[0],
+        name=found[1],
+        kind=found[2],
+        artefact=load_json(found[3]),
+        created=found[4],
+        closed_at=found[5],
+        point_count=count,
+    )
+    return session, _calibration_points(count, *found[7:])
 
 
-def _calibration_points(conn: sqlite3.Connection, session_id: int) -> CalibrationPoints:
+def _calibration_points(
+    count: int, ids: str | None, packed: bytes | None, warm_ids: str | None, warm: str | None
+) -> CalibrationPoints:
     """Only what a calibration reads of a session's points, in capture order."""
-    count, ids, packed, warm_ids, warm = conn.execute(_CALIBRATION_QUERY, (session_id,)).fetchone()
     if count == 0:
         return CalibrationPoints((), np.empty((0, 6)), np.empty((0, 3)), np.empty(0, dtype=bool))
     point_ids: list[int] = load_json(f"[{ids}]")

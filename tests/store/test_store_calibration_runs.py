@@ -103,6 +103,21 @@ def test_calibration_points_keep_the_temperatures_read_with_each_point(
     assert not found[1].referenced.any()
 
 
+def test_a_calibration_session_is_the_session_as_read_alone(store: Store, make_record: Any) -> None:
+    """Session and points come from one statement; the session is the one `session` gives."""
+    artefact = {"id": "cone-A", "uncertainty_mm": 0.002}
+    full = store.create_session("full", kind="cone", artefact=artefact)
+    store.add_points_many(full.id, [make_record(seq=k) for k in range(3)])
+    store.close_session(full.id)
+    empty = store.create_session("empty")
+    for session in (full, empty):
+        found = store.calibration_session(session.id)
+        assert found is not None and found[0] == store.session(session.id)
+        assert len(found[1]) == found[0].point_count
+    assert found[0].point_count == 0 and found[1].q_deg.shape == (0, 6)
+    assert store.calibration_session(empty.id + 1) is None
+
+
 def test_points_aggregated_out_of_order_are_put_back_in_id_order() -> None:
     points = CalibrationPoints(
         ids=(7, 3, 5),
