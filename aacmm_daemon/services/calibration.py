@@ -35,6 +35,24 @@ _BLAS = ThreadpoolController()
 """Found once: looking the BLAS libraries up costs more than a small calibration."""
 
 
+@contextlib.contextmanager
+def one_blas_thread() -> Iterator[None]:
+    """One BLAS thread inside the block, the thread counts put back after it.
+
+    What `_BLAS.limit(limits=1)` does, without reading every library's full description
+    first (version, architecture: 0.1 ms a calibration) when only the counts are needed.
+    """
+    libraries = _BLAS.lib_controllers
+    counts = [library.num_threads for library in libraries]
+    for library in libraries:
+        library.set_num_threads(1)
+    try:
+        yield
+    finally:
+        for library, count in zip(libraries, counts, strict=True):
+            library.set_num_threads(count)
+
+
 def _identify_input(data: ObservationData) -> object:
     """Validation data for `identify`: a reference pair, or an observation set."""
     return data.references() if data.plain_references else data.observation_set()
@@ -117,7 +135,7 @@ class CalibrationService:
         options["model"] = model
         # One BLAS thread: a second one costs 1.4-2.2x the CPU for no gain on these sizes, and
         # the live stream and the HTTP server need the other core.
-        with _BLAS.limit(limits=1):
+        with one_blas_thread():
             if fit.plain_references and not fit.states_uncertainty:
                 result = identify_geometry(
                     nominal, *fit.references(), uncertainty_mm=reference_uncertainty_mm, **options
@@ -171,7 +189,7 @@ class CalibrationService:
             raise NotFoundError(f"session {session_id} does not exist")
         _, points = found
         parameter_set_id, active = self._parameters.active()
-        with _BLAS.limit(limits=1):
+        with one_blas_thread():
             found = suggest_poses(active, points.q_deg, count=count, uncertainty_mm=uncertainty_mm)
         return {"session_id": session_id, "parameter_set_id": parameter_set_id, **found.to_dict()}
 

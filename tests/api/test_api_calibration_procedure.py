@@ -7,9 +7,11 @@ from collections.abc import Sequence
 
 import httpx
 import numpy as np
+import pytest
 from api_helpers import POSE_TOLERANCE_DEG, angle_error, distance, move_to, truth
+from threadpoolctl import ThreadpoolController
 
-from aacmm_daemon.services.calibration import cycles_deferred
+from aacmm_daemon.services.calibration import cycles_deferred, one_blas_thread
 
 CALIBRATION_POSES = 50
 VALIDATION_POSES = 20
@@ -163,3 +165,15 @@ def test_cycle_collection_is_deferred_and_restored_as_found() -> None:
         assert not gc.isenabled(), "collection disabled by someone else stays disabled"
     finally:
         gc.enable()
+
+
+def test_one_blas_thread_puts_the_thread_counts_back_as_found() -> None:
+    """Inside, each library was asked for one thread (whether OpenBLAS honours that in a
+    thread that ran BLAS work with more depends on its version: the same for threadpoolctl's
+    own limit); after, even on an error, the counts are the ones found."""
+    libraries = ThreadpoolController().lib_controllers
+    before = [library.num_threads for library in libraries]
+    with pytest.raises(RuntimeError, match="inside"), one_blas_thread():
+        assert all(library.num_threads <= max(before) for library in libraries)
+        raise RuntimeError("inside")
+    assert [library.num_threads for library in libraries] == before
