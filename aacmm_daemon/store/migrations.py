@@ -178,6 +178,15 @@ MIGRATIONS: tuple[Migration, ...] = (
         "calibrations: the report's per-point entries as columns of numbers (report_points.py)",
         ("ALTER TABLE calibrations ADD COLUMN points BLOB",),
     ),
+    Migration(
+        8,
+        "points: the by-session index also holds what a calibration reads (a covering index)",
+        (
+            "DROP INDEX points_by_session",
+            """CREATE INDEX points_by_session
+                ON points (session_id, id, calibration_f64, temperatures_c)""",
+        ),
+    ),
 )
 
 

@@ -237,9 +237,11 @@ _CALIBRATION_QUERY = """SELECT sessions.id, name, kind, artefact, sessions.creat
 the bytes as they are), so one `frombuffer` instead of Python objects per point (a 2,000-point
 session: 0.7 ms, not 14; JSON text parsed as one array took 3). Every column is aggregated in
 the same pass, so in the same order (the index's: by id, which is checked); temperatures
-(group_concat skips NULLs) come with the ids of the points that have them. The session's own
-columns come in the same statement (its point count is the aggregate's): the first statement
-after another connection's commit reloads the pages it needs, and one is cheaper than two."""
+(group_concat skips NULLs) come with the ids of the points that have them. The index by session
+holds every column read here (migration 8), so the rows themselves are never visited: a
+third of the pages, and no lookup per point; after another connection's commit, SQLite reads
+every page again. The session's own columns come in the same statement (its point count is
+the aggregate's)."""
 
 
 def _numbers(packed: bytes | None, count: int) -> np.ndarray:

@@ -14,7 +14,7 @@ import pytest
 
 from aacmm_daemon.store import InvalidRecordError, MissingRecordError, Store
 from aacmm_daemon.store.records import CalibrationPoints
-from aacmm_daemon.store.sessions import _sorted
+from aacmm_daemon.store.sessions import _CALIBRATION_QUERY, _sorted
 
 NOMINAL = {
     "model": "dh",
@@ -116,6 +116,14 @@ def test_a_calibration_session_is_the_session_as_read_alone(store: Store, make_r
         assert len(found[1]) == found[0].point_count
     assert found[0].point_count == 0 and found[1].q_deg.shape == (0, 6)
     assert store.calibration_session(empty.id + 1) is None
+
+
+def test_a_calibration_reads_the_index_by_session_alone(store: Store, db_path: Path) -> None:
+    """Every column the calibration read needs is in the index (schema 8): no row is visited."""
+    store.create_session("fit", kind="reference")
+    with contextlib.closing(sqlite3.connect(db_path)) as conn:
+        plan = conn.execute(f"EXPLAIN QUERY PLAN {_CALIBRATION_QUERY}", (1,)).fetchall()
+    assert any("COVERING INDEX points_by_session" in step[-1] for step in plan), plan
 
 
 def test_points_aggregated_out_of_order_are_put_back_in_id_order() -> None:
