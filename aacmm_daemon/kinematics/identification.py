@@ -104,8 +104,8 @@ class IdentificationResult:
 
     def to_dict(self, *, point_columns: bool = False) -> dict[str, Any]:
         """The calibration report JSON of docs/interfaces.md (and a little more); with
-        `point_columns` its `points` are a PointResiduals, the same entries as columns (for
-        whoever writes them as columns: the store, the HTTP response)."""
+        `point_columns` its `points` are a PointResiduals, the same entries held as columns
+        (for the store, which writes them as columns)."""
         return report_dict(self, point_columns=point_columns)
 
 

@@ -4,8 +4,7 @@ A 2,000-point calibration has 2,000 entries; as dicts they cost 1 ms to build an
 2 ms more to turn back into its columns (store/report_points.py), a third of everything a
 calibration does around identify(). `PointResiduals` is a read-only sequence of exactly those
 entries (same keys in the same order, same values and types), each made when it is indexed
-or iterated; whoever can take the numbers as columns (the store, the HTTP response) reads
-`columns()` instead.
+or iterated; the store, which keeps the numbers as columns, reads `columns()` instead.
 """
 
 from __future__ import annotations
@@ -66,16 +65,8 @@ class PointResiduals(Sequence[dict[str, Any]]):
         self, session_ids: Sequence[int] | np.ndarray, point_ids: Sequence[int] | np.ndarray
     ) -> PointResiduals:
         """The same entries naming the session and point each came from."""
-        c = self._columns
-        return PointResiduals(
-            c["index"],  # type: ignore[arg-type]
-            c["residual_mm"],  # type: ignore[arg-type]
-            c["weight"],  # type: ignore[arg-type]
-            c["outlier"],  # type: ignore[arg-type]
-            c["standardised"],  # type: ignore[arg-type]
-            session_ids,
-            point_ids,
-        )
+        ids = {"session_id": session_ids, "point_id": point_ids}
+        return PointResiduals(**{**self._columns, **ids})  # type: ignore[arg-type]
 
     def subset(self, selection: np.ndarray) -> PointResiduals:
         """The entries a boolean mask or an index array selects (their `index` unchanged)."""
