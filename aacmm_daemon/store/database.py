@@ -1,11 +1,13 @@
 """The one thread that owns the SQLite writing connection, and the queue that feeds it; and the
 one reader thread with its own connection and queue.
 
-SQLite connections must not be shared between threads, and a single writer never waits on a
-lock, so every write of the daemon runs on the writer thread, in queue order. Reads run on
-the reader thread (WAL lets it read while the writer commits): a long list never delays the
-durable storage of a trigger or a capture queued behind it. A read sees every write whose
-call has returned. Write jobs that are
+A single writer never waits on a lock, so every write of the daemon runs on the writer thread,
+in queue order. Reads use the reader connection (WAL lets it read while the writer commits): a
+long list never delays the durable storage of a trigger or a capture queued behind it. A read
+runs on the calling thread when the reader connection is free and nothing is queued for it
+(no hand-off to a sleeping thread and back: two wake-ups fewer, 0.2 ms on an idle machine and
+more on a busy one), else on the reader thread in queue order; a lock makes sure one thread at
+a time uses that connection. A read sees every write whose call has returned. Write jobs that are
 queued together share one transaction (group commit): each job runs inside its own SAVEPOINT,
 so a failing job is rolled back alone, and nobody is answered before the COMMIT that makes
 their write durable has returned.
@@ -109,6 +111,9 @@ class Database:
         self._batch_limit = batch_limit
         self._queue: queue.SimpleQueue[_Job | object] = queue.SimpleQueue()
         self._reads: queue.SimpleQueue[_Job | object] = queue.SimpleQueue()
+        self._reading = threading.Lock()
+        """Held by whichever thread uses the reader connection (the reader thread or a caller)."""
+        self._reader_conn: sqlite3.Connection | None = None
         self._lock = threading.Lock()
         self._closed = False
         self._writes = 0
@@ -148,8 +153,20 @@ class Database:
     def read(
         self, fn: Callable[Concatenate[sqlite3.Connection, P], T], *args: P.args, **kwargs: P.kwargs
     ) -> T:
-        """Run `fn(connection, ...)` on the reader thread and return its result."""
-        return self._enqueue(_Job(fn, args, kwargs, write=False), self._reads).result()
+        """Run `fn(connection, ...)` on the reader connection and return its result: here when
+        that connection is free and no read is queued, else on the reader thread."""
+        job = _Job(fn, args, kwargs, write=False)
+        if self._reads.empty() and self._reading.acquire(blocking=False):
+            try:
+                with self._lock:
+                    conn = None if self._closed else self._reader_conn
+                if conn is None:
+                    raise StoreClosedError(f"the store {self.path} is closed")
+                self._run_batch(conn, [job])
+            finally:
+                self._reading.release()
+            return job.future.result()
+        return self._enqueue(job, self._reads).result()
 
     def write(
         self, fn: Callable[Concatenate[sqlite3.Connection, P], T], *args: P.args, **kwargs: P.kwargs
@@ -195,12 +212,13 @@ class Database:
             jobs.put(job)
         return job.future
 
-    def _open(self) -> sqlite3.Connection:
-        """A connection of the thread that calls this (autocommit; rows by column name)."""
+    def _open(self, *, shared: bool = False) -> sqlite3.Connection:
+        """A connection of the thread that calls this, or `shared` by the threads that hold
+        `_reading` (autocommit; rows by column name)."""
         conn = sqlite3.connect(
             self.path,
             isolation_level=None,
-            check_same_thread=True,
+            check_same_thread=not shared,
             timeout=self._busy_timeout_ms / 1000,
         )
         conn.row_factory = sqlite3.Row
@@ -213,18 +231,21 @@ class Database:
 
     def _run_reader(self, ready: Future[int]) -> None:
         try:
-            conn = self._open()
+            conn = self._open(shared=True)
             self._settings(conn)
             conn.execute("PRAGMA query_only = ON")
         except sqlite3.Error as exc:
             ready.set_exception(StoreError(f"cannot open the database {self.path}: {exc}"))
             return
+        self._reader_conn = conn
         ready.set_result(0)
         try:
-            self._serve(conn, self._reads)
+            self._serve(conn, self._reads, self._reading)
         finally:
             self._fail_pending(self._reads)
-            conn.close()
+            with self._reading:
+                self._reader_conn = None
+                conn.close()
 
     def _connect(self) -> sqlite3.Connection:
         """Open the file after checking it is (or will be) a writable store of ours."""
@@ -274,11 +295,18 @@ class Database:
                 conn.execute("PRAGMA optimize")
             conn.close()
 
-    def _serve(self, conn: sqlite3.Connection, jobs: queue.SimpleQueue[_Job | object]) -> None:
+    def _serve(
+        self,
+        conn: sqlite3.Connection,
+        jobs: queue.SimpleQueue[_Job | object],
+        using: contextlib.AbstractContextManager[Any] | None = None,
+    ) -> None:
+        """Run the queued jobs, each batch while holding `using` (the reader's lock)."""
         while True:
             batch, stop = self._next_batch(jobs)
             if batch:
-                self._run_batch(conn, batch)
+                with using or contextlib.nullcontext():
+                    self._run_batch(conn, batch)
             if stop:
                 return
 

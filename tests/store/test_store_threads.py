@@ -7,6 +7,7 @@ import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import pytest
 from waiting import wait_for as poll
@@ -184,4 +185,57 @@ def test_reads_are_not_queued_behind_writes(db_path: Path) -> None:
         blocker.join()
     with pytest.raises(StoreError):
         database.read(_insert, 2)  # the reader's connection is query-only
+    database.close()
+
+
+def test_a_read_runs_on_the_calling_thread_when_the_reader_is_free(db_path: Path) -> None:
+    """No hand-off when nothing uses the reader connection; while something does, a read
+    waits its turn on the reader thread."""
+    database = Database(db_path, SCHEMA)
+    database.write(_insert, 1)
+    assert database.read(lambda conn: threading.current_thread().name) == "MainThread"
+    queued = threading.Event()
+    enqueue = database._enqueue
+
+    def noting(*args: Any) -> Any:
+        found = enqueue(*args)
+        queued.set()
+        return found
+
+    database._enqueue = noting  # type: ignore[method-assign]
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        with database._reading:
+            waiting = pool.submit(database.read, lambda conn: threading.current_thread().name)
+            assert queued.wait(10) and not waiting.done()
+        assert waiting.result(10).startswith("store-reader:")
+    assert database.read(_values) == [1]
+    database.close()
+    with pytest.raises(StoreClosedError):
+        database.read(_values)
+
+
+def test_reads_from_many_threads_while_writing_see_whole_commits(db_path: Path) -> None:
+    database = Database(db_path, SCHEMA)
+    stop = threading.Event()
+
+    def write_pairs() -> None:
+        for x in range(0, 400, 2):
+            database.write(lambda conn, x=x: (_insert(conn, x), _insert(conn, x + 1)))
+        stop.set()
+
+    def read_until_done() -> int:
+        reads = 0
+        while not stop.is_set():
+            values = database.read(_values)
+            assert len(values) % 2 == 0 and values == list(range(len(values)))
+            reads += 1
+        return reads
+
+    writer = threading.Thread(target=write_pairs)
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        readers = [pool.submit(read_until_done) for _ in range(4)]
+        writer.start()
+        writer.join(60)
+        assert all(r.result(60) >= 1 for r in readers)
+    assert database.read(_values) == list(range(400))
     database.close()
