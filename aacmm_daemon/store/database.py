@@ -1,16 +1,17 @@
-"""The one thread that owns the SQLite writing connection, and the queue that feeds it; and the
-one reader thread with its own connection and queue.
+"""The SQLite writing connection with the thread and queue that serve it; and the reader
+connection with its own thread and queue.
 
-A single writer never waits on a lock, so every write of the daemon runs on the writer thread,
-in queue order. Reads use the reader connection (WAL lets it read while the writer commits): a
-long list never delays the durable storage of a trigger or a capture queued behind it. A read
-runs on the calling thread when the reader connection is free and nothing is queued for it
-(no hand-off to a sleeping thread and back: two wake-ups fewer, 0.2 ms on an idle machine and
-more on a busy one), else on the reader thread in queue order; a lock makes sure one thread at
-a time uses that connection. A read sees every write whose call has returned. Write jobs that are
-queued together share one transaction (group commit): each job runs inside its own SAVEPOINT,
-so a failing job is rolled back alone, and nobody is answered before the COMMIT that makes
-their write durable has returned.
+A single writer never waits on a lock, so every write of the daemon goes through the one writing
+connection, in queue order. Reads use the reader connection (WAL lets it read while the writer
+commits): a long list never delays the durable storage of a trigger or a capture queued behind
+it. A blocking call runs its job on the calling thread when nothing else is queued for or
+running on that connection (for a write: no other write pending, so queue order holds), else
+the connection's thread runs it in queue order; each connection has a lock that keeps it to
+one thread at a time. Running it here spares two thread wake-ups, a hand-off to a sleeping
+thread and back (0.2 ms on an idle machine, more on a busy one). A read sees every write whose
+call has returned. Write jobs that are queued together share one transaction (group commit):
+each job runs inside its own SAVEPOINT, so a failing job is rolled back alone, and nobody is
+answered before the COMMIT that makes their write durable has returned.
 """
 
 from __future__ import annotations
@@ -114,6 +115,11 @@ class Database:
         self._reading = threading.Lock()
         """Held by whichever thread uses the reader connection (the reader thread or a caller)."""
         self._reader_conn: sqlite3.Connection | None = None
+        self._writing = threading.Lock()
+        """Held by whichever thread uses the writing connection (the writer thread or a caller)."""
+        self._writer_conn: sqlite3.Connection | None = None
+        self._pending_writes = 0
+        """Write jobs queued or running (under `_lock`): a write runs here only when none is."""
         self._lock = threading.Lock()
         self._closed = False
         self._writes = 0
@@ -171,9 +177,24 @@ class Database:
     def write(
         self, fn: Callable[Concatenate[sqlite3.Connection, P], T], *args: P.args, **kwargs: P.kwargs
     ) -> T:
-        """Like `read`, on the writer thread; returns once the transaction holding the write has
-        committed."""
-        return self.submit_write(fn, *args, **kwargs).result()
+        """Like `read`, on the writing connection: here when no other write is queued or
+        running, else on the writer thread after those; returns once the transaction holding
+        the write has committed."""
+        job = _Job(fn, args, kwargs, write=True)
+        with self._lock:
+            if self._closed or self._writer_conn is None:
+                raise StoreClosedError(f"the store {self.path} is closed")
+            here = self._pending_writes == 0 and self._writing.acquire(blocking=False)
+            self._pending_writes += 1
+            if not here:
+                self._queue.put(job)
+        if here:
+            try:
+                self._run_batch(self._writer_conn, [job])
+            finally:
+                self._written(1)
+                self._writing.release()
+        return job.future.result()
 
     def submit_write(
         self, fn: Callable[Concatenate[sqlite3.Connection, P], T], *args: P.args, **kwargs: P.kwargs
@@ -181,6 +202,10 @@ class Database:
         """`write` without waiting: the Future is done once the write has committed (its
         callbacks then run on the writer thread)."""
         return self._enqueue(_Job(fn, args, kwargs, write=True), self._queue)
+
+    def _written(self, count: int) -> None:
+        with self._lock:
+            self._pending_writes -= count
 
     def stats(self) -> DatabaseStats:
         return DatabaseStats(
@@ -209,16 +234,16 @@ class Database:
         with self._lock:
             if self._closed:
                 raise StoreClosedError(f"the store {self.path} is closed")
+            self._pending_writes += job.write
             jobs.put(job)
         return job.future
 
-    def _open(self, *, shared: bool = False) -> sqlite3.Connection:
-        """A connection of the thread that calls this, or `shared` by the threads that hold
-        `_reading` (autocommit; rows by column name)."""
+    def _open(self) -> sqlite3.Connection:
+        """A connection for the threads that hold its lock (autocommit; rows by column name)."""
         conn = sqlite3.connect(
             self.path,
             isolation_level=None,
-            check_same_thread=not shared,
+            check_same_thread=False,
             timeout=self._busy_timeout_ms / 1000,
         )
         conn.row_factory = sqlite3.Row
@@ -231,7 +256,7 @@ class Database:
 
     def _run_reader(self, ready: Future[int]) -> None:
         try:
-            conn = self._open(shared=True)
+            conn = self._open()
             self._settings(conn)
             conn.execute("PRAGMA query_only = ON")
         except sqlite3.Error as exc:
@@ -283,38 +308,45 @@ class Database:
             except Exception as exc:
                 opened.set_exception(translate(exc))
                 return
+            self._writer_conn = conn
             opened.set_result(version)
-            self._serve(conn, self._queue)
+            self._serve(conn, self._queue, self._writing)
         finally:
             with self._lock:
                 if not self._closed:
                     self._closed = True
                     self._reads.put(_STOP)
             self._fail_pending(self._queue)
-            with contextlib.suppress(sqlite3.Error):
-                conn.execute("PRAGMA optimize")
-            conn.close()
+            with self._writing:
+                self._writer_conn = None
+                with contextlib.suppress(sqlite3.Error):
+                    conn.execute("PRAGMA optimize")
+                conn.close()
 
     def _serve(
         self,
         conn: sqlite3.Connection,
         jobs: queue.SimpleQueue[_Job | object],
-        using: contextlib.AbstractContextManager[Any] | None = None,
+        using: threading.Lock,
     ) -> None:
-        """Run the queued jobs, each batch while holding `using` (the reader's lock)."""
+        """Run the queued jobs, a batch at a time, holding the connection's lock; the jobs
+        that queue while a caller holds it join the batch."""
         while True:
-            batch, stop = self._next_batch(jobs)
-            if batch:
-                with using or contextlib.nullcontext():
-                    self._run_batch(conn, batch)
+            first = jobs.get()
+            if first is _STOP:
+                return
+            with using:
+                batch, stop = self._batch(first, jobs)  # type: ignore[arg-type]
+                self._run_batch(conn, batch)
+            if batch[0].write:
+                self._written(len(batch))
             if stop:
                 return
 
-    def _next_batch(self, jobs: queue.SimpleQueue[_Job | object]) -> tuple[list[_Job], bool]:
-        first = jobs.get()
-        if first is _STOP:
-            return [], True
-        batch: list[_Job] = [first]  # type: ignore[list-item]
+    def _batch(
+        self, first: _Job, jobs: queue.SimpleQueue[_Job | object]
+    ) -> tuple[list[_Job], bool]:
+        batch: list[_Job] = [first]
         while len(batch) < self._batch_limit:
             try:
                 job = jobs.get_nowait()

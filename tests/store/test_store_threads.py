@@ -60,15 +60,22 @@ def test_threads_adding_points_at_once_all_land(store: Store, make_record: MakeR
     assert sum(store.session(s).point_count for s in sessions) == 240  # type: ignore[union-attr]
 
 
-def test_queued_writes_share_a_commit_and_a_failure_stays_alone(db_path: Path) -> None:
+@pytest.mark.parametrize("held_by", ["the writer thread", "a caller"])
+def test_queued_writes_share_a_commit_and_a_failure_stays_alone(
+    db_path: Path, held_by: str
+) -> None:
+    """Writes queued while the writing connection is busy commit together, whether the writer
+    thread holds it (a queued write) or a caller running its write itself (the writer thread
+    then waits for it with the first write, and the rest join that batch)."""
     database = Database(db_path, SCHEMA)
     started, gate = threading.Event(), threading.Event()
 
-    def hold_the_owner_thread(conn: sqlite3.Connection) -> None:
+    def hold_the_connection(conn: sqlite3.Connection) -> None:
         started.set()
         gate.wait(10)
 
-    blocker = threading.Thread(target=database.write, args=(hold_the_owner_thread,))
+    hold = database.submit_write if held_by == "the writer thread" else database.write
+    blocker = threading.Thread(target=hold, args=(hold_the_connection,))
     blocker.start()
     assert started.wait(10)
     outcomes: dict[int, object] = {}
@@ -83,7 +90,8 @@ def test_queued_writes_share_a_commit_and_a_failure_stays_alone(db_path: Path) -
     writers = [threading.Thread(target=submit, args=(x,)) for x in range(6)]
     for writer in writers:
         writer.start()
-    _wait_for(lambda: database.stats().queue_depth == 6)
+    waiting = 6 if held_by == "the writer thread" else 5
+    _wait_for(lambda: database.stats().queue_depth == waiting)
     gate.set()
     for thread in (blocker, *writers):
         thread.join()
