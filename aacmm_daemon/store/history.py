@@ -93,8 +93,9 @@ class History:
         """Add the set a calibration identified (source "calibration") and its report in one
         transaction, linked both ways: one durable commit, and never a set without its report.
 
-        `report(parameter_set_id)` gives the report, which names the new set: it is called on
-        the writer thread, inside the transaction that allotted the id, and checked there.
+        `report(parameter_set_id)` gives the report, which names the new set: it is called
+        inside the transaction that allotted the id (on the thread running the write), and
+        checked there.
         The returned calibration holds that document itself, not a parse of what was written,
         unless something in it had to be converted (arrays): so give JSON types (dict with
         str keys, list, str, int, float, bool, None) and it equals what a read gives. Its

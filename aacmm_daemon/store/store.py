@@ -1,11 +1,12 @@
-"""`Store`: the daemon's persistence, a thread-safe facade over the owner-thread database.
+"""`Store`: the daemon's persistence, a thread-safe facade over the database (database.py).
 
-Every method but `add_trigger` (which answers with a Future) blocks until the owner thread
-has answered, and every write method returns only after its transaction has committed with
-`synchronous=FULL`: a point whose `add_point` returned survives a crash of the process.
-Arguments are checked here, in the caller's thread, so the queue only ever carries well-formed
-work (a calibration's report, which names the parameter set its transaction adds, is checked
-in that transaction). From asyncio code, call the methods through a thread (FastAPI runs plain
+Every method but `add_trigger` (which answers with a Future, done on the writer thread) blocks
+until its job has run (on the calling thread when the connection is free, else on the
+connection's thread), and every write method returns only after its transaction has committed
+with `synchronous=FULL`: a point whose `add_point` returned survives a crash of the process.
+Arguments are checked here, in the caller's thread, so a job is only ever well-formed work (a
+calibration's report, which names the parameter set its transaction adds, is checked in that
+transaction). From asyncio code, call the methods through a thread (FastAPI runs plain
 `def` routes in its pool already). Parameter sets, calibrations and verifications are
 `History`'s methods (store/history.py).
 """
