@@ -168,7 +168,7 @@ class Database:
                     conn = None if self._closed else self._reader_conn
                 if conn is None:
                     raise StoreClosedError(f"the store {self.path} is closed")
-                self._run_batch(conn, [job])
+                self._run_here(conn, job)
             finally:
                 self._reading.release()
             return job.future.result()
@@ -190,11 +190,22 @@ class Database:
                 self._queue.put(job)
         if here:
             try:
-                self._run_batch(self._writer_conn, [job])
+                self._run_here(self._writer_conn, job)
             finally:
                 self._written(1)
                 self._writing.release()
         return job.future.result()
+
+    def _run_here(self, conn: sqlite3.Connection, job: _Job) -> None:
+        """One job as a batch of its own on this thread; should the thread be interrupted in
+        it (KeyboardInterrupt), its transaction is rolled back, not left open for the next."""
+        try:
+            self._run_batch(conn, [job])
+        except BaseException:
+            if conn.in_transaction:
+                with contextlib.suppress(sqlite3.Error):
+                    conn.execute("ROLLBACK")
+            raise
 
     def submit_write(
         self, fn: Callable[Concatenate[sqlite3.Connection, P], T], *args: P.args, **kwargs: P.kwargs

@@ -247,3 +247,23 @@ def test_reads_from_many_threads_while_writing_see_whole_commits(db_path: Path) 
         assert all(r.result(60) >= 1 for r in readers)
     assert database.read(_values) == list(range(400))
     database.close()
+
+
+def test_a_job_interrupted_on_the_calling_thread_leaves_no_transaction_open(
+    db_path: Path,
+) -> None:
+    database = Database(db_path, SCHEMA)
+
+    def interrupted(conn: sqlite3.Connection, x: int | None = None) -> None:
+        if x is not None:
+            _insert(conn, x)
+        _values(conn)
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        database.write(interrupted, 1)
+    with pytest.raises(KeyboardInterrupt):
+        database.read(interrupted)
+    database.write(_insert, 2)
+    assert database.read(_values) == [2], "the interrupted write was rolled back"
+    database.close()
