@@ -59,8 +59,8 @@ from aacmm_daemon.store import CalibrationRecord, Store
 SIZES = (50, 2_000, 10_000)
 SERVICE_POSES = 2_000
 SERVICE_REPEATS = 21
-"""Pairs of (service, identify) runs, about 30 ms each: on a machine shared with other work the
-service (a commit's fsync, two thread hand-offs) varies more than identify() alone, and a
+"""Pairs of (service, identify) runs, about 20 ms each: on a machine shared with other work the
+service (a commit's fsync, a read of 2,000 points) varies more than identify() alone, and a
 best-of-9 still differed by 1.4x from run to run."""
 IDENTIFIABLE = tuple(n for n in PAPER_PARAMETERS if n not in ("theta6", "alpha6"))
 """The paper's 25 minus the structurally dependent pair identify() fixes on this arm."""
