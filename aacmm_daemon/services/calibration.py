@@ -21,6 +21,7 @@ from threadpoolctl import ThreadpoolController
 from aacmm_daemon.kinematics import ParameterSet
 from aacmm_daemon.kinematics import identify as identify_geometry
 from aacmm_daemon.kinematics.guidance import suggest_poses
+from aacmm_daemon.kinematics.point_residuals import PointResiduals
 from aacmm_daemon.kinematics.report_warnings import outliers as outliers_warning
 from aacmm_daemon.kinematics.thermal import at_readings
 from aacmm_daemon.services.errors import ActivationRefusedError, InvalidInputError, NotFoundError
@@ -34,6 +35,24 @@ _BLAS = ThreadpoolController()
 """Found once: looking the BLAS libraries up costs more than a small calibration."""
 
 
+@contextlib.contextmanager
+def one_blas_thread() -> Iterator[None]:
+    """One BLAS thread inside the block, the thread counts put back after it.
+
+    What `_BLAS.limit(limits=1)` does, without reading every library's full description
+    first (version, architecture: 0.1 ms a calibration) when only the counts are needed.
+    """
+    libraries = _BLAS.lib_controllers
+    counts = [library.num_threads for library in libraries]
+    for library in libraries:
+        library.set_num_threads(1)
+    try:
+        yield
+    finally:
+        for library, count in zip(libraries, counts, strict=True):
+            library.set_num_threads(count)
+
+
 def _identify_input(data: ObservationData) -> object:
     """Validation data for `identify`: a reference pair, or an observation set."""
     return data.references() if data.plain_references else data.observation_set()
@@ -43,11 +62,12 @@ def _identify_input(data: ObservationData) -> object:
 def cycles_deferred() -> Iterator[None]:
     """No cyclic garbage collection while a calibration builds and stores its report.
 
-    The report's thousands of per-point dicts and lists set off a collection every 700 of
-    them (1.2 ms a calibration at the median), now and then a full one over the daemon's
-    whole heap (100 ms); they hold no cycles and are freed by reference counting once the
-    response is written, so a collection after that (the route defers it until then) finds
-    nothing left to promote. Nesting and other threads are safe: only the call that found
+    A report's thousands of per-point dicts and lists (made when the response body is
+    written; the service keeps them as columns) set off a collection every 700 of them (1.2
+    ms a calibration at the median), now and then a full one over the daemon's whole heap
+    (100 ms); they hold no cycles and are freed by reference counting once the response is
+    written, so a collection after that (the route defers it until then) finds nothing left
+    to promote. Nesting and other threads are safe: only the call that found
     collection enabled enables it again.
     """
     enabled = gc.isenabled()
@@ -61,17 +81,15 @@ def cycles_deferred() -> Iterator[None]:
 
 def _label_points(report: dict[str, Any], data: ObservationData) -> None:
     """Give the report's points their session and point ids, so a client can delete one."""
-    points = report["points"]
+    points: PointResiduals = report["points"]
     sessions, ids = data.point_ids()
     if len(ids) != len(points):
         return
-    for entry, session_id, point_id in zip(points, sessions, ids, strict=True):
-        entry["session_id"] = session_id
-        entry["point_id"] = point_id
+    report["points"] = points = points.labelled(sessions, ids)
     if not any(w["code"] == "outliers" for w in report["warnings"]):
         return
     robust = report["robust"]
-    relabelled = outliers_warning(points, robust["mode"], robust["applied"])
+    relabelled = outliers_warning(points.flagged(), robust["mode"], robust["applied"])
     report["warnings"] = [
         relabelled if w["code"] == "outliers" and relabelled else w for w in report["warnings"]
     ]
@@ -117,7 +135,7 @@ class CalibrationService:
         options["model"] = model
         # One BLAS thread: a second one costs 1.4-2.2x the CPU for no gain on these sizes, and
         # the live stream and the HTTP server need the other core.
-        with _BLAS.limit(limits=1):
+        with one_blas_thread():
             if fit.plain_references and not fit.states_uncertainty:
                 result = identify_geometry(
                     nominal, *fit.references(), uncertainty_mm=reference_uncertainty_mm, **options
@@ -131,7 +149,7 @@ class CalibrationService:
         candidate = result.parameters.with_extras(
             name=f"calibration of session {sessions}", nominal_parameter_set_id=nominal_id
         )
-        body = result.to_dict()
+        body = result.to_dict(point_columns=True)
         _label_points(body, fit)
         artefacts = fit.artefacts + ([] if validation is None else validation.artefacts)
         checked = (
@@ -171,7 +189,7 @@ class CalibrationService:
             raise NotFoundError(f"session {session_id} does not exist")
         _, points = found
         parameter_set_id, active = self._parameters.active()
-        with _BLAS.limit(limits=1):
+        with one_blas_thread():
             found = suggest_poses(active, points.q_deg, count=count, uncertainty_mm=uncertainty_mm)
         return {"session_id": session_id, "parameter_set_id": parameter_set_id, **found.to_dict()}
 

@@ -7,6 +7,7 @@ import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import pytest
 from waiting import wait_for as poll
@@ -59,15 +60,22 @@ def test_threads_adding_points_at_once_all_land(store: Store, make_record: MakeR
     assert sum(store.session(s).point_count for s in sessions) == 240  # type: ignore[union-attr]
 
 
-def test_queued_writes_share_a_commit_and_a_failure_stays_alone(db_path: Path) -> None:
+@pytest.mark.parametrize("held_by", ["the writer thread", "a caller"])
+def test_queued_writes_share_a_commit_and_a_failure_stays_alone(
+    db_path: Path, held_by: str
+) -> None:
+    """Writes queued while the writing connection is busy commit together, whether the writer
+    thread holds it (a queued write) or a caller running its write itself (the writer thread
+    then waits for it with the first write, and the rest join that batch)."""
     database = Database(db_path, SCHEMA)
     started, gate = threading.Event(), threading.Event()
 
-    def hold_the_owner_thread(conn: sqlite3.Connection) -> None:
+    def hold_the_connection(conn: sqlite3.Connection) -> None:
         started.set()
         gate.wait(10)
 
-    blocker = threading.Thread(target=database.write, args=(hold_the_owner_thread,))
+    hold = database.submit_write if held_by == "the writer thread" else database.write
+    blocker = threading.Thread(target=hold, args=(hold_the_connection,))
     blocker.start()
     assert started.wait(10)
     outcomes: dict[int, object] = {}
@@ -82,7 +90,8 @@ def test_queued_writes_share_a_commit_and_a_failure_stays_alone(db_path: Path) -
     writers = [threading.Thread(target=submit, args=(x,)) for x in range(6)]
     for writer in writers:
         writer.start()
-    _wait_for(lambda: database.stats().queue_depth == 6)
+    waiting = 6 if held_by == "the writer thread" else 5
+    _wait_for(lambda: database.stats().queue_depth == waiting)
     gate.set()
     for thread in (blocker, *writers):
         thread.join()
@@ -184,4 +193,77 @@ def test_reads_are_not_queued_behind_writes(db_path: Path) -> None:
         blocker.join()
     with pytest.raises(StoreError):
         database.read(_insert, 2)  # the reader's connection is query-only
+    database.close()
+
+
+def test_a_read_runs_on_the_calling_thread_when_the_reader_is_free(db_path: Path) -> None:
+    """No hand-off when nothing uses the reader connection; while something does, a read
+    waits its turn on the reader thread."""
+    database = Database(db_path, SCHEMA)
+    database.write(_insert, 1)
+    assert database.read(lambda conn: threading.current_thread().name) == "MainThread"
+    queued = threading.Event()
+    enqueue = database._enqueue
+
+    def noting(*args: Any) -> Any:
+        found = enqueue(*args)
+        queued.set()
+        return found
+
+    database._enqueue = noting  # type: ignore[method-assign]
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        with database._reading:
+            waiting = pool.submit(database.read, lambda conn: threading.current_thread().name)
+            assert queued.wait(10) and not waiting.done()
+        assert waiting.result(10).startswith("store-reader:")
+    assert database.read(_values) == [1]
+    database.close()
+    with pytest.raises(StoreClosedError):
+        database.read(_values)
+
+
+def test_reads_from_many_threads_while_writing_see_whole_commits(db_path: Path) -> None:
+    database = Database(db_path, SCHEMA)
+    stop = threading.Event()
+
+    def write_pairs() -> None:
+        for x in range(0, 400, 2):
+            database.write(lambda conn, x=x: (_insert(conn, x), _insert(conn, x + 1)))
+        stop.set()
+
+    def read_until_done() -> int:
+        reads = 0
+        while not stop.is_set():
+            values = database.read(_values)
+            assert len(values) % 2 == 0 and values == list(range(len(values)))
+            reads += 1
+        return reads
+
+    writer = threading.Thread(target=write_pairs)
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        readers = [pool.submit(read_until_done) for _ in range(4)]
+        writer.start()
+        writer.join(60)
+        assert all(r.result(60) >= 1 for r in readers)
+    assert database.read(_values) == list(range(400))
+    database.close()
+
+
+def test_a_job_interrupted_on_the_calling_thread_leaves_no_transaction_open(
+    db_path: Path,
+) -> None:
+    database = Database(db_path, SCHEMA)
+
+    def interrupted(conn: sqlite3.Connection, x: int | None = None) -> None:
+        if x is not None:
+            _insert(conn, x)
+        _values(conn)
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        database.write(interrupted, 1)
+    with pytest.raises(KeyboardInterrupt):
+        database.read(interrupted)
+    database.write(_insert, 2)
+    assert database.read(_values) == [2], "the interrupted write was rolled back"
     database.close()
