@@ -34,6 +34,10 @@ from aacmm_daemon.kinematics import ParameterSet
 START_TIMEOUT_S = 60.0
 """How long a child may take to import, open its pty and answer (a loaded machine is slow)."""
 STOP_TIMEOUT_S = 10.0
+CONTROL_TIMEOUT_S = 30.0
+"""How long a control may wait for its answer. An arm that does not answer a pose or a
+trigger in that time is stuck: it is ended, and the controls say so (503), rather than holding
+every emulator request after it forever."""
 
 log = logging.getLogger(__name__)
 
@@ -75,6 +79,7 @@ class ArmProcess:
         """The pty's slave path the child opened (the symlink ``link`` points at it)."""
         self.seed = setup.arm.seed
         self.serial = setup.arm.serial
+        self.control_timeout_s = CONTROL_TIMEOUT_S
 
     def start(self, timeout_s: float = START_TIMEOUT_S) -> str:
         """Start the child and wait until its pty is open; the slave path."""
@@ -176,6 +181,8 @@ class ArmProcess:
                 raise EmulatorProcessError("the emulated arm is not running")
             try:
                 connection.send((name, args))
+                if not connection.poll(self.control_timeout_s):
+                    self._abandon(name)
                 outcome, value = connection.recv()
             except (EOFError, OSError):
                 process = self._process
@@ -186,6 +193,22 @@ class ArmProcess:
         if outcome == "error":
             raise value
         return value
+
+    def _abandon(self, name: str) -> None:
+        """End a child that did not answer (with `_lock` held): its late answer would put the
+        channel out of step, so the channel closes and the arm with it."""
+        log.error(
+            "the emulated arm did not answer %s in %g s: ending its process",
+            name,
+            self.control_timeout_s,
+        )
+        assert self._connection is not None and self._process is not None
+        self._connection.close()
+        self._process.kill()
+        self._process.join(STOP_TIMEOUT_S)
+        raise EmulatorProcessError(
+            f"the emulated arm did not answer in {self.control_timeout_s:g} s and was ended"
+        )
 
 
 def serve_arm(setup: EmulatorSetup, link: Path, connection: Connection, log_level: str) -> None:

@@ -91,7 +91,7 @@ class Page:
         self.check()
 
     def wait(self, condition: Callable[[Any], Any], timeout: float = WAIT_S) -> Any:
-        from selenium.common.exceptions import StaleElementReferenceException
+        from selenium.common.exceptions import StaleElementReferenceException, TimeoutException
         from selenium.webdriver.support.ui import WebDriverWait
 
         # The page re-renders its guide after every point: an element found a moment ago
@@ -102,7 +102,13 @@ class Page:
             poll_frequency=0.05,
             ignored_exceptions=(StaleElementReferenceException,),
         )
-        return wait.until(condition)
+        try:
+            return wait.until(condition)
+        except TimeoutException:
+            shown = self.driver.execute_script("return document.body.innerText")
+            raise AssertionError(
+                f"the page did not get there in {timeout:g} s; it shows:\n{str(shown)[-3000:]}"
+            ) from None
 
     def find(self, css: str) -> Any:
         from selenium.webdriver.common.by import By

@@ -125,6 +125,17 @@ def test_a_child_that_died_makes_every_control_a_clear_error(child: ArmProcess) 
         child.trigger()
 
 
+def test_an_arm_that_does_not_answer_is_ended_not_waited_for_forever(child: ArmProcess) -> None:
+    assert child.pid is not None
+    os.kill(child.pid, signal.SIGSTOP)  # stuck: it can never answer
+    child.control_timeout_s = 0.5
+    with pytest.raises(EmulatorProcessError, match="did not answer"):
+        child.trigger()
+    assert not child.running
+    with pytest.raises(EmulatorProcessError, match="not running"):
+        child.q_deg()
+
+
 def test_a_pty_that_cannot_be_made_is_a_clear_start_error(arm: EmulatedArm, tmp_path: Path) -> None:
     process = ArmProcess(setup_for(arm), tmp_path / "missing" / "arm", log_level="WARNING")
     with pytest.raises(EmulatorProcessError, match="cannot open a pty for the emulated arm"):
