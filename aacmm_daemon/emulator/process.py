@@ -8,18 +8,24 @@ daemon only through the wire protocol on a real pty, as hardware does.
 
 The daemon keeps a control channel to the child for the ``/v1/emulator/*`` routes (move it,
 press the probe or a button, read the reference truth): one request, one answer, in order.
-The child is started fresh (``spawn``), so it inherits none of the daemon's threads, sockets
-or store; it ends when asked, and by itself when the daemon is gone (its end of the channel
-reads end-of-file), so even a ``kill -9`` of the daemon leaves no arm behind.
+The child is a fresh interpreter (``python -c``, the same executable and import path), so it
+inherits none of the daemon's threads, sockets or store, and, unlike multiprocessing's
+``spawn``, it never imports the caller's main module again (a script without an
+``if __name__ == "__main__"`` guard, or one read from stdin, works). The arm is pickled to it
+over a socket pair. It ends when asked, and by itself when the daemon is gone (its end of the
+channel reads end-of-file), so even a ``kill -9`` of the daemon leaves no arm behind.
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
-import multiprocessing
+import os
 import pickle
 import signal
+import socket
+import subprocess
+import sys
 import threading
 from collections.abc import Sequence
 from multiprocessing.connection import Connection
@@ -34,6 +40,7 @@ from aacmm_daemon.kinematics import ParameterSet
 START_TIMEOUT_S = 60.0
 """How long a child may take to import, open its pty and answer (a loaded machine is slow)."""
 STOP_TIMEOUT_S = 10.0
+_BOOT = "import sys; from aacmm_daemon.emulator.process import main; main(int(sys.argv[1]))"
 CONTROL_TIMEOUT_S = 30.0
 """How long a control may wait for its answer. An arm that does not answer a pose or a
 trigger in that time is stuck: it is ended, and the controls say so (503), rather than holding
@@ -73,7 +80,7 @@ class ArmProcess:
         self.link = link
         self._log_level = log_level
         self._connection: Connection | None = None
-        self._process: multiprocessing.process.BaseProcess | None = None
+        self._process: subprocess.Popen[bytes] | None = None
         self._lock = threading.Lock()
         self.path: str | None = None
         """The pty's slave path the child opened (the symlink ``link`` points at it)."""
@@ -83,31 +90,39 @@ class ArmProcess:
 
     def start(self, timeout_s: float = START_TIMEOUT_S) -> str:
         """Start the child and wait until its pty is open; the slave path."""
-        if self._setup is None:
+        setup = self._setup
+        if setup is None:
             raise RuntimeError("this ArmProcess was already started; make a new one")
-        context = multiprocessing.get_context("spawn")
-        ours, theirs = context.Pipe()
-        process = context.Process(
-            target=serve_arm,
-            args=(self._setup, self.link, theirs, self._log_level),
-            name="aacmm-emulator",
-            daemon=True,
-        )
+        ours, theirs = socket.socketpair()
+        # The child imports from where this process does (a checkout, a venv, a test's path).
+        path = os.pathsep.join(entry for entry in sys.path if entry)
         try:
-            process.start()
-        except (pickle.PicklingError, TypeError, AttributeError) as exc:
+            process = subprocess.Popen(
+                [sys.executable, "-c", _BOOT, str(theirs.fileno())],
+                pass_fds=(theirs.fileno(),),
+                stdin=subprocess.DEVNULL,
+                env={**os.environ, "PYTHONPATH": path},
+            )
+        except OSError as exc:
             ours.close()
-            theirs.close()
+            raise EmulatorProcessError(f"cannot start the emulated arm's process: {exc}") from None
+        finally:
+            theirs.close()  # the child holds the only other end: it sees EOF if the daemon dies
+        connection = Connection(ours.detach())
+        self._connection, self._process = connection, process
+        try:
+            connection.send((setup, self.link, self._log_level))
+        except (pickle.PicklingError, TypeError, AttributeError) as exc:
+            connection.close()  # the child reads end-of-file instead of an arm, and ends
+            self.stop()
             raise EmulatorProcessError(
                 f"the emulated arm cannot be handed to a process of its own: {exc}"
             ) from None
         self._setup = None  # the arm is the child's now; this copy would only go stale
-        theirs.close()  # the child holds the only other end: it sees EOF if the daemon dies
-        self._connection, self._process = ours, process
         try:
-            if not ours.poll(timeout_s):
+            if not connection.poll(timeout_s):
                 raise EmulatorProcessError(f"the emulated arm did not start in {timeout_s:g} s")
-            outcome, detail = ours.recv()
+            outcome, detail = connection.recv()
         except (EOFError, OSError):
             outcome, detail = "failed", "the emulated arm's process ended while starting"
         except EmulatorProcessError:
@@ -128,16 +143,17 @@ class ArmProcess:
             with contextlib.suppress(OSError):  # it may have ended already
                 connection.send(("stop", ()))
             connection.close()
-        process.join(timeout_s)
-        if process.is_alive():
+        try:
+            process.wait(timeout_s)
+        except subprocess.TimeoutExpired:
             log.warning("the emulated arm's process did not stop in %g s: killing it", timeout_s)
             process.kill()
-            process.join()
+            process.wait()
         self._process = None
 
     @property
     def running(self) -> bool:
-        return self._process is not None and self._process.is_alive()
+        return self._process is not None and self._process.poll() is None
 
     @property
     def pid(self) -> int | None:
@@ -186,7 +202,7 @@ class ArmProcess:
                 outcome, value = connection.recv()
             except (EOFError, OSError):
                 process = self._process
-                code = None if process is None else process.exitcode
+                code = None if process is None else process.poll()
                 raise EmulatorProcessError(
                     f"the emulated arm's process has ended (exit code {code})"
                 ) from None
@@ -205,10 +221,24 @@ class ArmProcess:
         assert self._connection is not None and self._process is not None
         self._connection.close()
         self._process.kill()
-        self._process.join(STOP_TIMEOUT_S)
+        self._process.wait(STOP_TIMEOUT_S)
         raise EmulatorProcessError(
             f"the emulated arm did not answer in {self.control_timeout_s:g} s and was ended"
         )
+
+
+def main(fd: int) -> None:
+    """The child's entry point: its end of the channel is `fd`; the arm comes first."""
+    # The daemon stops the arm itself; a Ctrl-C or a SIGTERM to the whole group must not kill
+    # the arm under a daemon that is still shutting down.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    connection = Connection(fd)
+    try:
+        setup, link, log_level = connection.recv()
+    except (EOFError, OSError):
+        return  # the daemon could not hand the arm over, or is gone
+    serve_arm(setup, link, connection, log_level)
 
 
 def serve_arm(setup: EmulatorSetup, link: Path, connection: Connection, log_level: str) -> None:
@@ -218,10 +248,6 @@ def serve_arm(setup: EmulatorSetup, link: Path, connection: Connection, log_leve
     from aacmm_daemon.emulator.trigger_timer import TriggerTimer
     from aacmm_daemon.logs import configure_logging
 
-    # The daemon stops the arm itself; a Ctrl-C or a SIGTERM to the whole group must not kill
-    # the arm under a daemon that is still shutting down.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     configure_logging(log_level)
     arm = setup.arm
     port = PtyEmulator(arm, link=link, faults=setup.faults)

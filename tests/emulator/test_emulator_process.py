@@ -152,26 +152,30 @@ def test_an_arm_that_cannot_leave_this_process_is_a_clear_start_error(tmp_path: 
 
 
 def test_the_arm_ends_with_its_daemon_even_on_kill_9(tmp_path: Path) -> None:
-    """The child's end of the channel reads end-of-file when its parent dies in any way."""
-    script = textwrap.dedent(
-        f"""
-        import sys
-        from pathlib import Path
-        from aacmm_daemon.emulator import EmulatedArm, Faults
-        from aacmm_daemon.emulator.options import EmulatorOptions, EmulatorSetup
-        from aacmm_daemon.emulator.process import ArmProcess
+    """The child's end of the channel reads end-of-file when its parent dies in any way. The
+    parent is a plain script without an `if __name__ == "__main__"` guard, which a child of
+    multiprocessing's spawn would run again."""
+    script = tmp_path / "parent.py"
+    script.write_text(
+        textwrap.dedent(
+            f"""
+            import sys
+            from pathlib import Path
+            from aacmm_daemon.emulator import EmulatedArm, Faults
+            from aacmm_daemon.emulator.options import EmulatorOptions, EmulatorSetup
+            from aacmm_daemon.emulator.process import ArmProcess
 
-        if __name__ == "__main__":
             arm = EmulatedArm(seed=1)
             setup = EmulatorSetup(arm, Faults(), EmulatorOptions(1000, None, None, None, 1))
             child = ArmProcess(setup, Path({str(tmp_path)!r}) / "arm")
             child.start({START_S})
             print(child.pid, flush=True)
             sys.stdin.read()
-        """
+            """
+        )
     )
     parent = subprocess.Popen(
-        [sys.executable, "-c", script], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+        [sys.executable, str(script)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
     )
     try:
         assert parent.stdout is not None
