@@ -33,7 +33,7 @@ import websockets
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from api_latency import daemon
+from daemon_process import daemon
 
 POLLERS = 200
 STREAMERS = 20

@@ -1,15 +1,9 @@
 """The emulated arm: the device side of the wire protocol, for tests, demos and benchmarks."""
 
-from aacmm_daemon.emulator.arm import (
-    ArmConfigError,
-    ArmEvent,
-    ButtonEdge,
-    EmulatedArm,
-    EventIdsExhaustedError,
-    LatchedProbe,
-)
+from aacmm_daemon.emulator.arm import ArmConfigError, EmulatedArm, EventIdsExhaustedError
 from aacmm_daemon.emulator.clock import DeviceClock
 from aacmm_daemon.emulator.device import DeviceEngine, EngineStats
+from aacmm_daemon.emulator.events import ArmEvent, ButtonEdge, LatchedProbe
 from aacmm_daemon.emulator.faults import FaultConfigError, FaultInjector, Faults
 from aacmm_daemon.emulator.motion import HeldPose, MotionError, PoseSequence, SmoothTrajectory
 from aacmm_daemon.emulator.port import PortStats, PtyEmulator

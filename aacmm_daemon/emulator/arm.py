@@ -13,11 +13,11 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
 from aacmm_daemon.emulator.clock import DeviceClock, TimeSource
+from aacmm_daemon.emulator.events import ArmEvent, ButtonEdge, LatchedProbe
 from aacmm_daemon.emulator.motion import (
     JOINTS,
     HeldPose,
@@ -42,28 +42,6 @@ class ArmConfigError(ValueError):
 
 class EventIdsExhaustedError(ArmConfigError):
     """This boot has issued the last event id; only a new boot (a new arm) can trigger again."""
-
-
-@dataclass(frozen=True, slots=True)
-class LatchedProbe:
-    """A probe trigger as the firmware latched it: counts and full clock at the instant."""
-
-    event_id: int
-    ticks: int
-    host_time: float
-    counts: tuple[int, ...]
-    flags: int
-    q_deg: tuple[float, ...]
-
-
-@dataclass(frozen=True, slots=True)
-class ButtonEdge:
-    ticks: int
-    buttons: int
-    changed: int
-
-
-ArmEvent = LatchedProbe | ButtonEdge
 
 
 def _counts_per_rev(value: int | Sequence[int]) -> tuple[int, ...]:

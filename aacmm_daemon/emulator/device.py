@@ -21,7 +21,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from aacmm_daemon.emulator.arm import ArmEvent, ButtonEdge, EmulatedArm, LatchedProbe
+from aacmm_daemon.emulator.arm import EmulatedArm
+from aacmm_daemon.emulator.events import ArmEvent, ButtonEdge, LatchedProbe
 from aacmm_daemon.emulator.schedule import SampleSchedule
 from aacmm_daemon.emulator.temperature import TemperatureReporter
 from firmware_protocol import (

@@ -20,16 +20,16 @@ import contextlib
 import queue
 import sqlite3
 import threading
-import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Concatenate, ParamSpec, TypeVar
 
 from aacmm_daemon.store import health
-from aacmm_daemon.store.errors import ConflictError, StoreClosedError, StoreError, StoreFullError
+from aacmm_daemon.store.errors import StoreClosedError, StoreError, StoreFullError
 from aacmm_daemon.store.migrations import Migration, migrate
+from aacmm_daemon.store.transaction import Job, run_transaction, translate
 
 P = ParamSpec("P")
 T = TypeVar("T")
@@ -53,15 +53,6 @@ class DatabaseStats:
     full_errors: int
 
 
-@dataclass
-class _Job:
-    fn: Callable[..., Any]
-    args: tuple[Any, ...]
-    kwargs: dict[str, Any]
-    write: bool
-    future: Future[Any] = field(default_factory=Future)
-
-
 _STOP = object()
 
 
@@ -78,17 +69,6 @@ def then(future: Future[T], fn: Callable[[T], U]) -> Future[U]:
 
     future.add_done_callback(settle)
     return chained
-
-
-def translate(exc: Exception) -> Exception:
-    """Turn sqlite3 errors into store errors; the caller's own exceptions pass unchanged."""
-    if isinstance(exc, sqlite3.IntegrityError):
-        return ConflictError(f"the database refused the write: {exc}")
-    if health.is_full(exc):
-        return StoreFullError(f"the disk holding the database is full, nothing was saved: {exc}")
-    if isinstance(exc, sqlite3.Error):
-        return StoreError(f"database error: {exc}")
-    return exc
 
 
 class Database:
@@ -110,8 +90,8 @@ class Database:
         self._migrations = tuple(migrations)
         self._busy_timeout_ms = busy_timeout_ms
         self._batch_limit = batch_limit
-        self._queue: queue.SimpleQueue[_Job | object] = queue.SimpleQueue()
-        self._reads: queue.SimpleQueue[_Job | object] = queue.SimpleQueue()
+        self._queue: queue.SimpleQueue[Job | object] = queue.SimpleQueue()
+        self._reads: queue.SimpleQueue[Job | object] = queue.SimpleQueue()
         self._reading = threading.Lock()
         """Held by whichever thread uses the reader connection (the reader thread or a caller)."""
         self._reader_conn: sqlite3.Connection | None = None
@@ -161,7 +141,7 @@ class Database:
     ) -> T:
         """Run `fn(connection, ...)` on the reader connection and return its result: here when
         that connection is free and no read is queued, else on the reader thread."""
-        job = _Job(fn, args, kwargs, write=False)
+        job = Job(fn, args, kwargs, write=False)
         if self._reads.empty() and self._reading.acquire(blocking=False):
             try:
                 with self._lock:
@@ -180,7 +160,7 @@ class Database:
         """Like `read`, on the writing connection: here when no other write is queued or
         running, else on the writer thread after those; returns once the transaction holding
         the write has committed."""
-        job = _Job(fn, args, kwargs, write=True)
+        job = Job(fn, args, kwargs, write=True)
         with self._lock:
             if self._closed or self._writer_conn is None:
                 raise StoreClosedError(f"the store {self.path} is closed")
@@ -196,7 +176,7 @@ class Database:
                 self._writing.release()
         return job.future.result()
 
-    def _run_here(self, conn: sqlite3.Connection, job: _Job) -> None:
+    def _run_here(self, conn: sqlite3.Connection, job: Job) -> None:
         """One job as a batch of its own on this thread; should the thread be interrupted in
         it (KeyboardInterrupt), its transaction is rolled back, not left open for the next."""
         try:
@@ -212,7 +192,7 @@ class Database:
     ) -> Future[T]:
         """`write` without waiting: the Future is done once the write has committed (its
         callbacks then run on the writer thread)."""
-        return self._enqueue(_Job(fn, args, kwargs, write=True), self._queue)
+        return self._enqueue(Job(fn, args, kwargs, write=True), self._queue)
 
     def _written(self, count: int) -> None:
         with self._lock:
@@ -241,7 +221,7 @@ class Database:
             if thread is not None and thread is not threading.current_thread():
                 thread.join()
 
-    def _enqueue(self, job: _Job, jobs: queue.SimpleQueue[_Job | object]) -> Future[Any]:
+    def _enqueue(self, job: Job, jobs: queue.SimpleQueue[Job | object]) -> Future[Any]:
         with self._lock:
             if self._closed:
                 raise StoreClosedError(f"the store {self.path} is closed")
@@ -337,7 +317,7 @@ class Database:
     def _serve(
         self,
         conn: sqlite3.Connection,
-        jobs: queue.SimpleQueue[_Job | object],
+        jobs: queue.SimpleQueue[Job | object],
         using: threading.Lock,
     ) -> None:
         """Run the queued jobs, a batch at a time, holding the connection's lock; the jobs
@@ -354,10 +334,8 @@ class Database:
             if stop:
                 return
 
-    def _batch(
-        self, first: _Job, jobs: queue.SimpleQueue[_Job | object]
-    ) -> tuple[list[_Job], bool]:
-        batch: list[_Job] = [first]
+    def _batch(self, first: Job, jobs: queue.SimpleQueue[Job | object]) -> tuple[list[Job], bool]:
+        batch: list[Job] = [first]
         while len(batch) < self._batch_limit:
             try:
                 job = jobs.get_nowait()
@@ -368,37 +346,21 @@ class Database:
             batch.append(job)  # type: ignore[arg-type]
         return batch, False
 
-    def _run_batch(self, conn: sqlite3.Connection, batch: list[_Job]) -> None:
-        writing = any(job.write for job in batch)
-        outcomes: list[tuple[_Job, Any, Exception | None]] = []
-        try:
-            conn.execute("BEGIN IMMEDIATE" if writing else "BEGIN")
-            alone = len(batch) == 1
-            for job in batch:
-                outcomes.append(self._run_job(conn, job, alone))
-            committed = conn.in_transaction  # not when the one job failed and rolled back
-            if committed:
-                started = time.perf_counter()
-                conn.execute("COMMIT")
-                commit_ms = (time.perf_counter() - started) * 1000.0
-        except sqlite3.Error as exc:
-            if conn.in_transaction:
-                conn.execute("ROLLBACK")
-            error: StoreError = StoreError(
-                f"the transaction could not be committed, nothing was saved: {exc}"
-            )
-            if health.is_full(exc):
-                error = StoreFullError(f"the disk holding the database is full: {exc}")
+    def _run_batch(self, conn: sqlite3.Connection, batch: list[Job]) -> None:
+        """One transaction of `batch`; the counters are set before anyone is answered."""
+        done = run_transaction(conn, batch)
+        if done.lost is not None:
+            if isinstance(done.lost, StoreFullError):
                 self._note_full()
             self._failed += len(batch)
             for job in batch:
-                job.future.set_exception(error)
+                job.future.set_exception(done.lost)
             return
-        if writing and committed:
+        if done.commit_ms is not None:
             self._full = False
             self._commits += 1
-            self._last_commit_ms = commit_ms
-        for job, value, error in outcomes:
+            self._last_commit_ms = done.commit_ms
+        for job, value, error in done.outcomes:
             if isinstance(error, StoreFullError):
                 self._note_full()
             if error is not None:
@@ -409,38 +371,15 @@ class Database:
                     self._writes += 1
                 job.future.set_result(value)
 
-    def _run_job(
-        self, conn: sqlite3.Connection, job: _Job, alone: bool
-    ) -> tuple[_Job, Any, Exception | None]:
-        """One job inside its own savepoint, or, ``alone`` in its transaction, inside that (a
-        trigger's commit waits for two statements fewer); a lost transaction escapes to fail
-        the batch."""
-        if not alone:
-            conn.execute("SAVEPOINT job")
-        try:
-            value = job.fn(conn, *job.args, **job.kwargs)
-        except Exception as exc:
-            if not conn.in_transaction:
-                raise sqlite3.OperationalError(f"SQLite aborted the transaction: {exc}") from exc
-            if alone:
-                conn.execute("ROLLBACK")
-            else:
-                conn.execute("ROLLBACK TO job")
-                conn.execute("RELEASE job")
-            return job, None, translate(exc)
-        if not alone:
-            conn.execute("RELEASE job")
-        return job, value, None
-
     def _note_full(self) -> None:
         self._full = True
         self._full_errors += 1
 
-    def _fail_pending(self, jobs: queue.SimpleQueue[_Job | object]) -> None:
+    def _fail_pending(self, jobs: queue.SimpleQueue[Job | object]) -> None:
         while True:
             try:
                 job = jobs.get_nowait()
             except queue.Empty:
                 return
-            if isinstance(job, _Job):
+            if isinstance(job, Job):
                 job.future.set_exception(StoreClosedError(f"the store {self.path} was closed"))
