@@ -208,9 +208,7 @@ def add_session(
     stated = None if session.artefact is None else session.artefact.get("uncertainty_mm")
     label = f"{name}@s{session.id}"
     if kind in REFERENCE_KINDS:
-        every = bool(points.referenced.all())  # the usual case: no mask to apply
-        q = points.q_deg if every else points.q_deg[points.referenced]
-        reference = points.reference_mm if every else points.reference_mm[points.referenced]
+        q, reference = points.q_deg[points.referenced], points.reference_mm[points.referenced]
         if len(q) == 0:
             raise InvalidInputError(
                 f"session {session.id} has no points with a reference_mm: capture points with "
@@ -220,7 +218,7 @@ def add_session(
         data.reference_mm.append(reference)
         data.reference_uncertainty_mm.append(stated)
         mask = points.referenced.tolist()
-        referenced = points.ids if every else tuple(itertools.compress(points.ids, mask))
+        referenced = tuple(itertools.compress(points.ids, mask))
         readings = points.temperatures_c
         data.reference_temperatures.append(
             [None] * len(referenced)
