@@ -170,7 +170,7 @@ class ArmProcess:
         return self._call("q_deg")
 
     def set_pose(self, q_deg: Sequence[float] | np.ndarray) -> None:
-        self._call("set_pose", tuple(float(q) for q in q_deg))
+        self._call("set_pose", q_deg)
 
     def trigger(self) -> int:
         return self._call("trigger")
