@@ -228,8 +228,9 @@ def list_points(
     return [_point(row) for row in rows]
 
 
-_CALIBRATION_QUERY = """SELECT sessions.id, name, kind, artefact, sessions.created, closed_at,
-        count(points.id), group_concat(points.id), CAST(group_concat(calibration_f64, '') AS BLOB),
+_CALIBRATION_QUERY = """SELECT sessions.id AS id, name, kind, artefact, sessions.created AS created,
+        closed_at, count(points.id) AS point_count, group_concat(points.id),
+        CAST(group_concat(calibration_f64, '') AS BLOB),
         group_concat(CASE WHEN temperatures_c IS NOT NULL THEN points.id END),
         group_concat(temperatures_c)
     FROM sessions LEFT JOIN points ON points.session_id = sessions.id WHERE sessions.id = ?"""
@@ -259,19 +260,10 @@ def calibration_session(
 ) -> tuple[Session, CalibrationPoints] | None:
     """The session (as `get_session` gives it) and its points, or None if there is none."""
     found = conn.execute(_CALIBRATION_QUERY, (session_id,)).fetchone()
-    if found[0] is None:
+    session = None if found["id"] is None else _session(found)
+    if session is None:
         return None
-    count = found[6]
-    session = Session(
-        id=found[0],
-        name=found[1],
-        kind=found[2],
-        artefact=load_json(found[3]),
-        created=found[4],
-        closed_at=found[5],
-        point_count=count,
-    )
-    return session, _calibration_points(count, *found[7:])
+    return session, _calibration_points(session.point_count, *tuple(found)[7:])
 
 
 def _calibration_points(
