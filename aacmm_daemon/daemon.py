@@ -218,7 +218,7 @@ class Daemon:
                 link=link,
                 parameters=parameters,
                 capture=capture,
-                calibrations=CalibrationService(store, parameters),
+                calibrations=CalibrationService(store, parameters, link.encoder_steps_deg),
                 url=url,
                 emulator=self._arm,
                 security=self.security,

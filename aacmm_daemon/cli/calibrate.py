@@ -68,6 +68,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "one per sensor of the nominal's thermal block",
     )
     parser.add_argument(
+        "--joint-resolution",
+        metavar="DEG[,DEG...]",
+        help="encoder step of the joints, degrees (360 / counts per revolution; one value or "
+        "six): the outlier rule allows each point the scatter its joint angles' quantization "
+        "gives it",
+    )
+    parser.add_argument(
         "--probe-only",
         action="store_true",
         help="identify only the probe offset from one cone touched in several articulations",
@@ -116,6 +123,17 @@ def _temperatures(text: str | None) -> list[float] | None:
     return values
 
 
+def _resolution(text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ValueError(
+            f"--joint-resolution: expected degrees separated by commas, got {text!r}"
+        ) from None
+
+
 def _report(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
 
     from aacmm_daemon.kinematics import format_report, identify, identify_probe
@@ -140,6 +158,7 @@ def _report(args: argparse.Namespace) -> tuple[dict[str, Any], str]:
         validation=validation,
         robust=args.robust,
         model=args.model,
+        joint_resolution_deg=_resolution(args.joint_resolution),
     )
     report = {**result.to_dict(), **traceability(operator=args.operator)}
     return report, format_report(report)

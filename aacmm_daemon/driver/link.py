@@ -118,6 +118,11 @@ class ArmLink:
         """The IDENTIFY_REPLY of the current (or, while disconnected, the last) device."""
         return self._identity
 
+    def encoder_steps_deg(self) -> tuple[float, ...] | None:
+        """The current (or last) device's encoder step per joint, degrees."""
+        identity = self._identity
+        return None if identity is None else tuple(360.0 / c for c in identity.counts_per_rev)
+
     @property
     def errors(self) -> Sequence[LinkErrorRecord]:
         """The last 100 errors, oldest first."""

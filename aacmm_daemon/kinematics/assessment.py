@@ -86,10 +86,14 @@ def _robust_summary(fit: RobustFit) -> dict[str, Any]:
         "applied": fit.robust,
         "reweights": fit.reweights,
         "scale": dict(fit.scales),
-        "rule": "a point is an outlier when |r|/s exceeds sqrt(chi2 quantile at 1 - 0.01/G) for "
-        "its k rows (G points, s the kind's MAD scale); outliers get weight 0 in a robust fit, "
-        "points beyond sqrt(chi2_k(0.95)) the Huber weight c/t; distances are never "
-        "down-weighted",
+        "rule": "a point is an outlier when t = sqrt(sum r^2 / (s^2 + q^2)) over its k rows "
+        "exceeds sqrt(chi2 quantile at 1 - 0.01/G) (G points, s the kind's MAD scale, q^2 the "
+        "variance the joint angles' quantization gives the row, 0 without joint_resolution_deg); "
+        "outliers get weight 0 in a robust fit, points beyond sqrt(chi2_k(0.95)) the Huber "
+        "weight c/t; distances are never down-weighted",
+        "joint_resolution_deg": None
+        if fit.steps_rad is None
+        else [float(v) for v in np.degrees(fit.steps_rad)],
         "outliers": int(np.count_nonzero(fit.outliers)),
     }
 

@@ -48,7 +48,7 @@ from aacmm_daemon.kinematics.parameters import (
     is_angle,
 )
 from aacmm_daemon.kinematics.report import report_dict
-from aacmm_daemon.kinematics.robust import RobustMode, check_mode, robust_fit
+from aacmm_daemon.kinematics.robust import RobustMode, check_mode, encoder_steps_rad, robust_fit
 from aacmm_daemon.kinematics.solver import (
     MAX_ITERATIONS,
     Solution,
@@ -287,6 +287,7 @@ def identify(
     uncertainty_mm: float | None = None,
     workspace: Workspace = DEFAULT_WORKSPACE,
     model: str | Sequence[str] | None = None,
+    joint_resolution_deg: float | Sequence[float] | None = None,
 ) -> IdentificationResult:
     """Identify the arm's geometry from reference points or an observation set of any kinds.
 
@@ -300,9 +301,12 @@ def identify(
     uncertainty for joint angles with reference points (default 0.005 mm); `workspace` is the
     sample the predicted error is propagated over. `model` ("dh+harmonics", ...:
     error_model.py) names the blocks whose terms are freed by default (default: the nominal's
-    blocks); absent blocks are added at zero.
+    blocks); absent blocks are added at zero. `joint_resolution_deg` is the encoder step
+    (360 / counts per revolution; one value or one per joint): the rejection rule then allows
+    each point the scatter its joint angles' quantization gives it (robust.py).
     """
     mode = check_mode(robust)
+    steps_rad = encoder_steps_rad(joint_resolution_deg)
     blocks = model_blocks(nominal, model)
     nominal = nominal.with_blocks(blocks)
     index = column_index(nominal)
@@ -336,7 +340,7 @@ def identify(
     )
     if not solution.converged:
         raise not_converged(solution)
-    fit = robust_fit(blocks, solution, [index[n] for n in kept], mode, max_iterations)
+    fit = robust_fit(blocks, solution, [index[n] for n in kept], mode, max_iterations, steps_rad)
     solution = fit.solution
     if not solution.converged:
         raise not_converged(solution)

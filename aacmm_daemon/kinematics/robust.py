@@ -10,7 +10,14 @@ the noise by that factor on average); a kind with fewer than MIN_SCALE_ROWS rows
 scale of all point rows. The scale is never taken below FLOOR_MM, so rounding in a noise-free
 fit is never an outlier.
 
-Standardised residual of a point with k rows: t = |r| / s (its Mahalanobis length).
+Standardised residual of a point with k rows: t^2 = sum over its rows of r^2 / (s^2 + q^2), its
+Mahalanobis length, where q^2 is the variance that quantizing the joint angles alone gives that
+row: sum_j (dr/dq_j)^2 step_j^2 / 12 for encoder steps step_j (known from the arm; 0 when none
+is given). A point is judged against the noise its own pose can show: on references far better
+than the encoders, the residuals are the quantization, which grows with the lever arm, and a
+stretched pose would otherwise look like a blunder. (s, a median, includes the typical point's
+quantization too, so on such data the test is up to sqrt(2) milder; where the reference noise
+dominates, q is negligible.)
 - Rejection: t^2 > chi2_k quantile at 1 - REJECT_ALPHA / G (G points: a family-wise 1 % chance
   that a clean data set loses a point). A rejected point gets weight 0.
 - Huber: a point with t > c, c^2 the chi2_k quantile at HUBER_QUANTILE, gets weight c / t.
@@ -20,6 +27,7 @@ beyond the rejection threshold.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Literal
@@ -28,8 +36,9 @@ import numpy as np
 from scipy.special import gammaincinv
 
 from aacmm_daemon.kinematics.errors import CalibrationError
+from aacmm_daemon.kinematics.jacobian import INDEX
 from aacmm_daemon.kinematics.observations import ResidualBlock
-from aacmm_daemon.kinematics.parameters import ParameterSet
+from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
 from aacmm_daemon.kinematics.solver import Solution, solve
 
 Linearisation = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -45,6 +54,7 @@ MAD_TO_SIGMA = 1.4826
 MIN_SCALE_ROWS = 30
 FLOOR_MM = 1e-6
 MAX_REWEIGHTS = 20
+THETA_COLUMNS = [INDEX[f"theta{j}"] for j in range(1, JOINTS + 1)]
 WEIGHT_TOLERANCE = 1e-3
 
 
@@ -52,6 +62,25 @@ def check_mode(mode: str) -> RobustMode:
     if mode not in ROBUST_MODES:
         raise CalibrationError(f"robust must be one of {', '.join(ROBUST_MODES)}, got {mode!r}")
     return mode  # type: ignore[return-value]
+
+
+def encoder_steps_rad(resolution_deg: object) -> np.ndarray | None:
+    """The joints' encoder steps (one value for all, or one per joint; degrees) in radians,
+    checked; None when none is given."""
+    if resolution_deg is None:
+        return None
+    try:
+        steps = np.broadcast_to(np.asarray(resolution_deg, dtype=float), (JOINTS,))
+    except (TypeError, ValueError):
+        raise CalibrationError(
+            f"joint_resolution_deg must be one number or {JOINTS}, in degrees"
+        ) from None
+    if not (np.all(np.isfinite(steps)) and np.all(steps >= 0.0) and np.all(steps < 1.0)):
+        raise CalibrationError(
+            "joint_resolution_deg must be finite, at least 0 and below 1 degree (the encoder "
+            "step: 360 / counts per revolution)"
+        )
+    return np.radians(steps)
 
 
 @dataclass(frozen=True)
@@ -145,10 +174,21 @@ def _mad_scale(values: np.ndarray) -> float:
     return MAD_TO_SIGMA * float((middle[(n - 1) // 2] + middle[n // 2]) / 2.0)
 
 
+def quantization_variance(pieces: Sequence[Linearisation], steps_rad: np.ndarray) -> np.ndarray:
+    """Per row, the variance (weighted residual units) the joint angles' quantization gives:
+    the arm Jacobian's theta_j column is the row's derivative in joint angle j."""
+    arm = np.concatenate([p[1][:, THETA_COLUMNS] for p in pieces])
+    return (arm * arm) @ (steps_rad * steps_rad / 12.0)
+
+
 def standardised(
-    residuals: np.ndarray, groups: Groups, unknowns: int, weights: np.ndarray
+    residuals: np.ndarray,
+    groups: Groups,
+    unknowns: int,
+    weights: np.ndarray,
+    quantization: np.ndarray | None = None,
 ) -> tuple[np.ndarray, dict[str, float]]:
-    """Each point's t = |r| / s, and the robust scale of each kind (weighted residual units)."""
+    """Each point's t, and the robust scale of each kind (weighted residual units)."""
     row_code = groups.code[groups.rows]
     used = weights[groups.rows] > 0.0
     rows = int(np.count_nonzero(used))
@@ -164,8 +204,12 @@ def standardised(
             max(own if np.count_nonzero(mine) >= MIN_SCALE_ROWS else pooled, FLOOR_MM)
         )
     per_point = np.array([scales[k] for k in groups.kinds])[groups.code]
-    squares = np.bincount(groups.rows, residuals * residuals, minlength=groups.count)
-    return np.sqrt(squares) / per_point, scales
+    if quantization is None:
+        squares = np.bincount(groups.rows, residuals * residuals, minlength=groups.count)
+        return np.sqrt(squares) / per_point, scales
+    variance = per_point[groups.rows] ** 2 + quantization
+    squares = np.bincount(groups.rows, residuals * residuals / variance, minlength=groups.count)
+    return np.sqrt(squares), scales
 
 
 def _chi2_quantile(probability: float, rows: int) -> float:
@@ -247,6 +291,8 @@ class RobustFit:
     mode: str
     robust: bool
     reweights: int
+    steps_rad: np.ndarray | None = None
+    """The encoder steps the rule allowed for, if any."""
 
     @property
     def outliers(self) -> np.ndarray:
@@ -272,13 +318,20 @@ def robust_fit(
     kept: list[int],
     mode: RobustMode,
     max_iterations: int,
+    steps_rad: np.ndarray | None = None,
 ) -> RobustFit:
-    """Reweight a least-squares solution by Huber IRLS when `mode` asks (or `auto` finds) it."""
+    """Reweight a least-squares solution by Huber IRLS when `mode` asks (or `auto` finds) it;
+    `steps_rad`: the encoder step of each joint, if known."""
     groups = observation_groups(blocks)
     unknowns = solution.normal.shape[0]
     weights = np.ones(groups.count)
+    quantization = (
+        None
+        if steps_rad is None or not np.any(steps_rad)
+        else quantization_variance(solution.pieces, steps_rad)
+    )
     t, scales = standardised(
-        np.concatenate([p[0] for p in solution.pieces]), groups, unknowns, weights
+        np.concatenate([p[0] for p in solution.pieces]), groups, unknowns, weights, quantization
     )
     beyond = (t > groups.reject) & groups.rejectable
     robust = mode == "huber" or (mode == "auto" and bool(np.any(beyond)))
@@ -299,5 +352,8 @@ def robust_fit(
             nuisance=solution.nuisance,
             max_iterations=max_iterations,
         )
-        t, scales = standardised(_raw_residuals(blocks, solution), groups, unknowns, weights)
-    return RobustFit(solution, groups, weights, t, scales, mode, robust, rounds)
+        t, scales = standardised(
+            _raw_residuals(blocks, solution), groups, unknowns, weights, quantization
+        )
+    steps = None if quantization is None else steps_rad
+    return RobustFit(solution, groups, weights, t, scales, mode, robust, rounds, steps)

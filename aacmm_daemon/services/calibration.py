@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from threadpoolctl import ThreadpoolController
@@ -95,12 +95,19 @@ def _label_points(report: dict[str, Any], data: ObservationData) -> None:
     ]
 
 
+EncoderSteps = Callable[[], Sequence[float] | None]
+"""The connected (or last) arm's encoder step per joint, degrees; None before any arm."""
+
+
 class CalibrationService:
     """Runs `identify` on sessions; blocking, so call `run` from a worker thread."""
 
-    def __init__(self, store: Store, parameters: ParameterService) -> None:
+    def __init__(
+        self, store: Store, parameters: ParameterService, encoder_steps: EncoderSteps = lambda: None
+    ) -> None:
         self._store = store
         self._parameters = parameters
+        self._encoder_steps = encoder_steps
 
     @cycles_deferred()
     def run(
@@ -114,20 +121,24 @@ class CalibrationService:
         operator: str | None = None,
         model: str | None = None,
         temperatures_c: Sequence[float] | None = None,
+        joint_resolution_deg: float | Sequence[float] | None = None,
     ) -> CalibrationRecord:
         """Identify from sessions of any kinds, then store the candidate set and the report.
 
         Reference points alone go to `identify` as (q_deg, reference_mm), as in the paper;
         any artefact, or an uncertainty stated with a session, makes it an observation set.
         `reference_uncertainty_mm` is the reference instrument's standard uncertainty for the
-        reference points whose session states none. CalibrationError escapes (a 422).
+        reference points whose session states none. `joint_resolution_deg` (default: the
+        arm's encoder steps) is what the outlier rule allows for quantization (robust.py).
+        CalibrationError escapes (a 422).
         """
         fit_ids, check_ids = list(session_ids), list(validation_session_ids)
         nominal_id, nominal = self._parameters.active()
         nominal = at_readings(nominal, temperatures_c)
         fit = collect(self._store, fit_ids, nominal)
         validation = collect(self._store, check_ids, nominal) if check_ids else None
-        options: dict[str, Any] = {"robust": robust}
+        steps = self._encoder_steps() if joint_resolution_deg is None else joint_resolution_deg
+        options: dict[str, Any] = {"robust": robust, "joint_resolution_deg": steps}
         if validation is not None:
             options["validation"] = _identify_input(validation)
         if free is not None:

@@ -87,3 +87,23 @@ def test_guidance_suggests_poses_that_lower_the_predicted_error(http: httpx.Clie
     assert all(len(s["q_deg"]) == 6 for s in found["suggestions"])
     problem(http.get("/v1/sessions/999999/guidance"), 404)
     problem(http.get(f"/v1/sessions/{session}/guidance", params={"count": 0}), 422)
+
+
+def test_the_arms_encoder_quantization_on_exact_references_is_not_an_outlier(
+    http: httpx.Client,
+) -> None:
+    """The emulator's references are exact, so the residuals are its 24-bit encoders' steps;
+    the calibration allows for them with the connected arm's resolution by default."""
+    session = http.post("/v1/sessions", json={"name": "exact", "kind": "reference"}).json()["id"]
+    for q in np.random.default_rng(8).uniform(-150.0, 150.0, size=(50, 6)).tolist():
+        move_to(http, q)
+        response = http.post(f"/v1/sessions/{session}/points", json={"reference_mm": truth(http)})
+        assert response.status_code == 201, response.text
+    found = http.post("/v1/calibrations", json={"session_id": session, "robust": "off"}).json()
+    assert found["robust"]["joint_resolution_deg"] == [360.0 / 2**24] * 6
+    assert found["robust"]["outliers"] == 0, found["points"]
+    assert "outliers" not in [w["code"] for w in found["warnings"]]
+    body = {"session_id": session, "joint_resolution_deg": 0}
+    assert http.post("/v1/calibrations", json=body).json()["robust"]["joint_resolution_deg"] is None
+    for bad in ([0.001] * 5, -0.001, 1.0, "fine"):
+        problem(http.post("/v1/calibrations", json={**body, "joint_resolution_deg": bad}), 422)

@@ -17,6 +17,7 @@ MODEL_PATTERN = r"^dh(\+(harmonics|compliance|thermal))*$"
 
 
 SessionIds = Annotated[list[Id], Field(min_length=1, max_length=200)]
+EncoderStep = Annotated[float, Field(ge=0.0, lt=1.0)]
 
 
 class CalibrationRequest(RequestBody):
@@ -84,6 +85,14 @@ class CalibrationRequest(RequestBody):
     )
     operator: str | None = Field(
         default=None, max_length=200, description="who ran the calibration (kept in the report)"
+    )
+    joint_resolution_deg: (
+        EncoderStep | Annotated[list[EncoderStep], Field(min_length=6, max_length=6)] | None
+    ) = Field(
+        default=None,
+        description="encoder step of the joints, degrees (360 / counts per revolution; one "
+        "value, or one per joint; 0: none): the outlier rule allows each point the scatter "
+        "its joint angles' quantization gives it; default: the connected arm's",
     )
 
     @model_validator(mode="after")

@@ -113,6 +113,7 @@ async def calibrate(body: CalibrationRequest, request: Request, context: Context
         operator=body.operator,
         model=body.model,
         temperatures_c=body.temperatures_c,
+        joint_resolution_deg=body.joint_resolution_deg,
     )
     limiter = request.app.state.calibration_limiter
 
