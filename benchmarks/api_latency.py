@@ -208,10 +208,13 @@ def calibration_figures(base: str, counts: list[int], repeats: int) -> None:
             points = http.get(f"/v1/sessions/{session_id}/points").json()["points"]
             q = np.array([p["q_deg"] for p in points])
             reference = np.array([p["reference_mm"] for p in points])
+            # The daemon allows for its arm's encoder steps (robust.py); so does identify() here.
+            warm = http.post("/v1/calibrations", json={"session_id": session_id})
+            steps = warm.raise_for_status().json()["robust"]["joint_resolution_deg"]
             library, api = [], []
             for _ in range(repeats):
                 started = time.perf_counter()
-                identify(nominal, q, reference)
+                identify(nominal, q, reference, joint_resolution_deg=steps)
                 library.append(time.perf_counter() - started)
                 started = time.perf_counter()
                 response = http.post("/v1/calibrations", json={"session_id": session_id})
