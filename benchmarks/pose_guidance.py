@@ -5,7 +5,8 @@
   the 50 random poses' validation RMS.
 - From a weak start (40 poses with joint 2 held at 30 ± 1°): 10 guided poses added against 10
   random ones.
-- The bound: the I-optimal approximate design over the candidates (multiplicative algorithm),
+- The bound: the I-optimal approximate design over the candidates (multiplicative algorithm,
+  with the equivalence theorem's certificate turned into a floor under the optimum),
   as trace(I^-1 M) per pose against the same figure for uniform random poses (= the
   identifiable parameter count). Over a workspace the random poses are drawn from, no design
   can beat random by more than this factor in variance.
@@ -68,19 +69,32 @@ def pooled(values: list[float]) -> float:
     return float(np.sqrt(np.mean(np.square(values))))
 
 
-def bound() -> float:
+def bound() -> tuple[float, float]:
+    """The I-optimal approximate design's trace(I^-1 M) per pose over the candidates, and its
+    optimality certificate: by the equivalence theorem (Kiefer-Wolfowitz, for the linear
+    criterion trace(I^-1 M)), a design is optimal over the candidates exactly when no
+    candidate's directional derivative exceeds the criterion, so max gain / trace = 1 there."""
     columns = [INDEX[n] for n in analyse_identifiability(NOMINAL).kept]
     moment_jac = _jacobians(NOMINAL, columns, SAMPLE)
     moment = np.einsum("nca,ncb->ab", moment_jac, moment_jac) / len(SAMPLE)
     pool = _jacobians(NOMINAL, columns, reachable(3000, np.random.default_rng(5)))
     each = np.einsum("nca,ncb->nab", pool, pool)
     weights = np.full(len(pool), 1.0 / len(pool))
-    for _ in range(300):
+    for _ in range(600):
         covariance = np.linalg.inv(np.einsum("n,nab->ab", weights, each))
         gain = np.einsum("nab,ba->n", each, covariance @ moment @ covariance)
-        weights *= gain / np.trace(covariance @ moment)
+        weights *= np.sqrt(gain / np.trace(covariance @ moment))
         weights /= weights.sum()
-    return float(np.trace(np.linalg.inv(np.einsum("n,nab->ab", weights, each)) @ moment))
+    covariance = np.linalg.inv(np.einsum("n,nab->ab", weights, each))
+    gain = np.einsum("nab,ba->n", each, covariance @ moment @ covariance)
+    criterion = float(np.trace(covariance @ moment))
+    return criterion, float(gain.max() / criterion)
+
+
+def lowest(best: float, certificate: float) -> float:
+    """A floor under the optimum over the candidates: the criterion is convex in the design,
+    so no design beats trace - (max gain - trace)."""
+    return best * (2.0 - certificate)
 
 
 def main() -> None:
@@ -111,13 +125,16 @@ def main() -> None:
     print(
         f"  + 10 guided poses: {1e3 * with_guided:.2f} µm ({with_random / with_guided:.2f}x better)"
     )
-    best = bound()
+    best, certificate = bound()
     parameters = len(analyse_identifiability(NOMINAL).kept)
     print(
         f"I-optimal approximate design: trace(I^-1 M) = {best:.1f} per pose against {parameters} "
         f"for uniform random poses: at most {parameters / best:.2f}x fewer poses for the same "
-        "workspace variance"
+        f"workspace variance (optimality certificate max gain / trace = {certificate:.4f}, 1 "
+        f"at the optimum: none of the 3,000 candidates' designs goes below "
+        f"{lowest(best, certificate):.2f})"
     )
+    best = lowest(best, certificate)
     columns = [INDEX[n] for n in analyse_identifiability(NOMINAL).kept]
     moment_jac = _jacobians(NOMINAL, columns, SAMPLE)
     moment = np.einsum("nca,ncb->ab", moment_jac, moment_jac) / len(SAMPLE)
