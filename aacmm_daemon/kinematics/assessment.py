@@ -108,6 +108,7 @@ def assess(
     nominal: ParameterSet,
     unit_mm: float,
     stated: Mapping[str, float],
+    assumed: frozenset[str] = frozenset(),
     workspace: Workspace,
     errors: Sequence[np.ndarray],
 ) -> Assessment:
@@ -157,7 +158,7 @@ def assess(
     leverage = kind_leverages(solution, columns, fit.groups, inverse)
     residuals = np.concatenate([p[0] for p in solution.pieces])
     components = variance_components(
-        residuals, fit.weights[fit.groups.rows], leverage, fit.groups, unit_mm, stated
+        residuals, fit.weights[fit.groups.rows], leverage, fit.groups, unit_mm, stated, assumed
     )
     design = report_warnings.Design(
         parameters=parameters,

@@ -136,6 +136,8 @@ class VarianceComponent:
     estimated_mm: float | None
     p_value: float | None
     consistent: bool | None
+    assumed: bool = False
+    """No uncertainty was stated for the kind: `stated_mm` is the default."""
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -147,6 +149,7 @@ class VarianceComponent:
             "estimated_mm": self.estimated_mm,
             "p_value": self.p_value,
             "consistent": self.consistent,
+            "assumed": self.assumed,
         }
 
 
@@ -157,6 +160,7 @@ def variance_components(
     groups: Groups,
     unit_mm: float,
     stated: Mapping[str, float],
+    assumed: frozenset[str] = frozenset(),
 ) -> list[VarianceComponent]:
     """Per kind: stated against estimated uncertainty, with a two-sided chi-square test.
 
@@ -175,7 +179,9 @@ def variance_components(
         stated_mm = float(stated.get(kind, unit_mm))
         if redundancy < MIN_REDUNDANCY:
             components.append(
-                VarianceComponent(kind, rows, redundancy, value, stated_mm, None, None, None)
+                VarianceComponent(
+                    kind, rows, redundancy, value, stated_mm, None, None, None, kind in assumed
+                )
             )
             continue
         below = float(chdtr(redundancy, value))  # chi2.cdf(value, redundancy), without its checks
@@ -190,6 +196,7 @@ def variance_components(
                 estimated_mm=stated_mm * math.sqrt(value / redundancy),
                 p_value=p_value,
                 consistent=p_value >= CONSISTENCY_ALPHA / tested,
+                assumed=kind in assumed,
             )
         )
     return components

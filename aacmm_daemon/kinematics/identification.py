@@ -115,6 +115,8 @@ class _Data:
     description: str
     unit_mm: float
     stated: Mapping[str, float]
+    assumed: frozenset[str]
+    """Kinds whose uncertainty nobody stated (the default is used)."""
 
 
 def _data(
@@ -134,7 +136,8 @@ def _data(
         unit = DEFAULT_UNCERTAINTY_MM["reference"]
         if uncertainty_mm is not None:
             unit = check_uncertainty(uncertainty_mm, "the reference instrument's uncertainty_mm")
-        return _Data([block], f"{block.poses} reference points", unit, {"reference": unit})
+        assumed = frozenset() if uncertainty_mm is not None else frozenset({"reference"})
+        return _Data([block], f"{block.poses} reference points", unit, {"reference": unit}, assumed)
     if uncertainty_mm is not None:
         raise CalibrationError(
             "an observation set states its uncertainties itself: put the reference "
@@ -151,21 +154,25 @@ def _data(
             "uncertainty_mm per kind or per item instead"
         )
     data = ObservationSet.coerce(observations)
-    return _Data(data.blocks(), data.describe(), data.unit_mm, _stated(data))
+    stated, assumed = _stated(data)
+    return _Data(data.blocks(), data.describe(), data.unit_mm, stated, assumed)
 
 
-def _stated(data: ObservationSet) -> dict[str, float]:
-    """Per kind, the median stated uncertainty over its items (the set's value where unstated)."""
+def _stated(data: ObservationSet) -> tuple[dict[str, float], frozenset[str]]:
+    """Per kind, the median stated uncertainty over its items (the set's value where unstated),
+    and the kinds for which neither the set nor any item states one."""
     u = data.uncertainty_mm
-    items: dict[str, list[float]] = {
-        "seat": [p.uncertainty_mm or u["seat"] for p in data.fixed_points],
-        "length": [d.uncertainty_mm or u["length"] for d in data.distances],
-        "sphere": [s.uncertainty_mm or u["sphere"] for s in data.spheres],
+    own: dict[str, list[float | None]] = {
+        "seat": [p.uncertainty_mm for p in data.fixed_points],
+        "length": [d.uncertainty_mm for d in data.distances],
+        "sphere": [s.uncertainty_mm for s in data.spheres],
     }
     if data.reference_points is not None:
         spread = data.reference_points.uncertainty_mm
-        items["reference"] = np.where(np.isnan(spread), u["reference"], spread).tolist()
-    return {k: float(np.median(v)) if v else u[k] for k, v in {**u, **items}.items()}
+        own["reference"] = [None if np.isnan(v) else float(v) for v in spread]
+    values = {k: float(np.median([v or u[k] for v in items])) for k, items in own.items() if items}
+    assumed = {k for k, items in own.items() if k not in data.stated_kinds and not any(items)}
+    return {**u, **values}, frozenset(assumed | (set(u) - set(own) - data.stated_kinds))
 
 
 def _check_counts(data: _Data, names: Sequence[str]) -> None:
@@ -361,6 +368,7 @@ def identify(
         nominal=nominal,
         unit_mm=data.unit_mm,
         stated=data.stated,
+        assumed=data.assumed,
         workspace=workspace,
         errors=[b.point_errors(*state) for b, state in zip(blocks, after, strict=True)],
     )

@@ -193,6 +193,8 @@ class ObservationSet:
     spheres: tuple[SphereObservation, ...] = ()
     uncertainty_mm: Mapping[str, float] = field(default_factory=dict)
     extras: Mapping[str, Any] = field(default_factory=dict)
+    stated_kinds: frozenset[str] = field(init=False, default=frozenset())
+    """The kinds whose uncertainty the set states (the others take DEFAULT_UNCERTAINTY_MM)."""
 
     def __post_init__(self) -> None:
         for name in ("fixed_points", "distances", "spheres"):
@@ -209,6 +211,7 @@ class ObservationSet:
             if v is not None
         }
         object.__setattr__(self, "uncertainty_mm", {**DEFAULT_UNCERTAINTY_MM, **stated})
+        object.__setattr__(self, "stated_kinds", frozenset(stated))
         object.__setattr__(self, "extras", dict(self.extras))
         ids = [item.id for item in (*self.fixed_points, *self.spheres)]
         repeated = sorted({i for i in ids if ids.count(i) > 1})

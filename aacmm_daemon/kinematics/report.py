@@ -168,7 +168,8 @@ def _trust_lines(report: dict[str, Any]) -> list[str]:
     for c in report.get("variance_components", []):
         estimated = c["estimated_mm"]
         lines.append(
-            f"  {c['kind']:<10} stated {1e3 * c['stated_mm']:.3g} µm, estimated "
+            f"  {c['kind']:<10} {'assumed' if c.get('assumed') else 'stated'} "
+            f"{1e3 * c['stated_mm']:.3g} µm, estimated "
             + ("-" if estimated is None else f"{1e3 * estimated:.3g} µm")
             + f" (chi-square {c['chi_square']:.3g} on {c['redundancy']:.3g} dof)"
         )

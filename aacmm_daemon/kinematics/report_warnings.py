@@ -206,7 +206,9 @@ def inconsistent_weights(components: Sequence[VarianceComponent]) -> dict[str, A
     if not bad:
         return None
     parts = [
-        f"{c.kind}: stated {1e3 * c.stated_mm:.3g} µm, the residuals say "
+        f"{c.kind}: "
+        + ("assumed (none was stated) " if c.assumed else "stated ")
+        + f"{1e3 * c.stated_mm:.3g} µm, the residuals say "
         f"{1e3 * (c.estimated_mm or 0.0):.3g} µm (chi-square {c.chi_square:.3g} on "
         f"{c.redundancy:.3g} degrees of freedom, p = {c.p_value:.2g}; "
         + (
@@ -218,7 +220,9 @@ def inconsistent_weights(components: Sequence[VarianceComponent]) -> dict[str, A
     ]
     return {
         "code": "inconsistent_weights",
-        "message": "the stated uncertainties disagree with the scatter found — "
+        "message": "the uncertainties "
+        + ("stated or assumed" if any(c.assumed for c in bad) else "stated")
+        + " disagree with the scatter found — "
         + "; ".join(parts)
         + ": state the estimated uncertainty for the kind (uncertainty_mm) and refit, or find "
         "why it scatters more than its certificate says",

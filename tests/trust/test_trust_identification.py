@@ -170,3 +170,25 @@ def test_predicted_point_uncertainty_is_within_20_percent_of_monte_carlo() -> No
         squared.append(np.mean(np.sum(errors**2, axis=1)))
     monte_carlo = float(np.sqrt(np.mean(squared)))
     assert abs(float(np.mean(predicted)) / monte_carlo - 1.0) < 0.2
+
+
+def test_an_uncertainty_nobody_stated_is_called_assumed() -> None:
+    rng = np.random.default_rng(4)
+    q = random_poses(rng, 50)
+    reference = measured(q, rng, 0.0005)
+    unstated = identify(NOMINAL, q, reference).to_dict()
+    (component,) = unstated["variance_components"]
+    assert component["assumed"] is True and component["consistent"] is False
+    warning = next(w for w in unstated["warnings"] if w["code"] == "inconsistent_weights")
+    assert "reference: assumed (none was stated) 5 µm" in warning["message"]
+    stated = identify(NOMINAL, q, reference, uncertainty_mm=0.005).to_dict()
+    assert stated["variance_components"][0]["assumed"] is False
+    warning = next(w for w in stated["warnings"] if w["code"] == "inconsistent_weights")
+    assert "reference: stated 5 µm" in warning["message"]
+    document = _bars(0.001, 0.001)
+    del document["uncertainty_mm"]["seat"]
+    components = {
+        c["kind"]: c
+        for c in identify(NOMINAL, observations=document).to_dict()["variance_components"]
+    }
+    assert components["seat"]["assumed"] is True and components["length"]["assumed"] is False
