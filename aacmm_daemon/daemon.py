@@ -264,13 +264,13 @@ class Daemon:
         settings, setup = self.settings, self._emulator
         if setup is None:
             return str(settings.serial_device), settings.stream_rate_hz
-        link = setup.options.link
+        link, scratch = setup.options.link, None
         if link is None:
             scratch = Path(tempfile.mkdtemp(prefix="aacmm-emulator-"))
             stack.callback(shutil.rmtree, scratch, ignore_errors=True)
             link = scratch / "arm"
         # The arm runs in a process of its own, as a real arm is a device of its own.
-        arm = ArmProcess(setup, link, log_level=settings.log_level)
+        arm = ArmProcess(setup, link, log_level=settings.log_level, scratch=scratch)
         try:
             path = arm.start()
         except EmulatorProcessError as exc:

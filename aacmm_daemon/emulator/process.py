@@ -22,6 +22,7 @@ import contextlib
 import logging
 import os
 import pickle
+import shutil
 import signal
 import socket
 import subprocess
@@ -75,10 +76,20 @@ class ArmProcess:
     does not care in which process the arm runs. They are safe to call from any thread.
     """
 
-    def __init__(self, setup: EmulatorSetup, link: Path, *, log_level: str = "INFO") -> None:
+    def __init__(
+        self,
+        setup: EmulatorSetup,
+        link: Path,
+        *,
+        log_level: str = "INFO",
+        scratch: Path | None = None,
+    ) -> None:
+        """`scratch`: a directory made for the link, which the child removes when it ends,
+        so that a daemon killed with kill -9 leaves nothing behind in /tmp either."""
         self._setup: EmulatorSetup | None = setup
         self.link = link
         self._log_level = log_level
+        self._scratch = scratch
         self._connection: Connection | None = None
         self._process: subprocess.Popen[bytes] | None = None
         self._lock = threading.Lock()
@@ -111,7 +122,7 @@ class ArmProcess:
         connection = Connection(ours.detach())
         self._connection, self._process = connection, process
         try:
-            connection.send((setup, self.link, self._log_level))
+            connection.send((setup, self.link, self._log_level, self._scratch))
         except (pickle.PicklingError, TypeError, AttributeError) as exc:
             connection.close()  # the child reads end-of-file instead of an arm, and ends
             self.stop()
@@ -235,10 +246,14 @@ def main(fd: int) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     connection = Connection(fd)
     try:
-        setup, link, log_level = connection.recv()
+        setup, link, log_level, scratch = connection.recv()
     except (EOFError, OSError):
         return  # the daemon could not hand the arm over, or is gone
-    serve_arm(setup, link, connection, log_level)
+    try:
+        serve_arm(setup, link, connection, log_level)
+    finally:
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
 
 
 def serve_arm(setup: EmulatorSetup, link: Path, connection: Connection, log_level: str) -> None:

@@ -152,7 +152,8 @@ def test_an_arm_that_cannot_leave_this_process_is_a_clear_start_error(tmp_path: 
 
 
 def test_the_arm_ends_with_its_daemon_even_on_kill_9(tmp_path: Path) -> None:
-    """The child's end of the channel reads end-of-file when its parent dies in any way. The
+    """The child's end of the channel reads end-of-file when its parent dies in any way; it
+    removes its link and the scratch directory made for it. The
     parent is a plain script without an `if __name__ == "__main__"` guard, which a child of
     multiprocessing's spawn would run again."""
     script = tmp_path / "parent.py"
@@ -167,7 +168,9 @@ def test_the_arm_ends_with_its_daemon_even_on_kill_9(tmp_path: Path) -> None:
 
             arm = EmulatedArm(seed=1)
             setup = EmulatorSetup(arm, Faults(), EmulatorOptions(1000, None, None, None, 1))
-            child = ArmProcess(setup, Path({str(tmp_path)!r}) / "arm")
+            scratch = Path({str(tmp_path)!r}) / "scratch"
+            scratch.mkdir()
+            child = ArmProcess(setup, scratch / "arm", scratch=scratch)
             child.start({START_S})
             print(child.pid, flush=True)
             sys.stdin.read()
@@ -180,11 +183,11 @@ def test_the_arm_ends_with_its_daemon_even_on_kill_9(tmp_path: Path) -> None:
     try:
         assert parent.stdout is not None
         pid = int(parent.stdout.readline())
-        assert (tmp_path / "arm").is_symlink()
+        assert (tmp_path / "scratch" / "arm").is_symlink()
         parent.kill()
         parent.wait()
         wait_for(lambda: not _alive(pid), 30.0, "the orphaned arm to end")
-        assert not (tmp_path / "arm").exists()
+        assert not (tmp_path / "scratch").exists()  # nor its scratch directory
     finally:
         parent.kill()
         parent.wait()
