@@ -28,10 +28,10 @@ from aacmm_daemon.kinematics.model_jacobian import model_jacobian
 from aacmm_daemon.kinematics.observations import check_poses
 from aacmm_daemon.kinematics.parameters import PAPER_PARAMETERS, ParameterSet
 from aacmm_daemon.kinematics.workspace import (
-    DEFAULT_WORKSPACE,
     Workspace,
     coverage,
     coverage_entries,
+    workspace_of,
 )
 
 CANDIDATES = 2000
@@ -97,11 +97,13 @@ def suggest_poses(
     count: int = 10,
     uncertainty_mm: float = 0.005,
     free: Sequence[str] = PAPER_PARAMETERS,
-    workspace: Workspace = DEFAULT_WORKSPACE,
+    workspace: Workspace | None = None,
     candidates: int = CANDIDATES,
     seed: int = CANDIDATE_SEED,
 ) -> Guidance:
-    """The next `count` poses to capture after `q_deg` (N x 6 degrees, may be empty)."""
+    """The next `count` poses to capture after `q_deg` (N x 6 degrees, may be empty), within
+    `workspace` (default: the arm's joint ranges, workspace_of)."""
+    workspace = workspace or workspace_of(parameters)
     if not 1 <= count <= MAX_SUGGESTIONS:
         raise CalibrationError(f"count must be between 1 and {MAX_SUGGESTIONS}, got {count}")
     if not (math.isfinite(uncertainty_mm) and uncertainty_mm > 0.0):

@@ -56,7 +56,7 @@ from aacmm_daemon.kinematics.solver import (
     solve,
 )
 from aacmm_daemon.kinematics.structure import Structure, analyse_structure, require_scale
-from aacmm_daemon.kinematics.workspace import DEFAULT_WORKSPACE, Workspace
+from aacmm_daemon.kinematics.workspace import Workspace, workspace_of
 
 STILL_JOINT_DEG = 1.0
 _IDENTITY_KEYS = ("id", "name", "created")
@@ -292,7 +292,7 @@ def identify(
     max_iterations: int = MAX_ITERATIONS,
     robust: RobustMode | str = "auto",
     uncertainty_mm: float | None = None,
-    workspace: Workspace = DEFAULT_WORKSPACE,
+    workspace: Workspace | None = None,
     model: str | Sequence[str] | None = None,
     joint_resolution_deg: float | Sequence[float] | None = None,
 ) -> IdentificationResult:
@@ -306,7 +306,8 @@ def identify(
     `robust`: off (least squares), huber (IRLS always) or auto (IRLS when some point is beyond
     the rejection rule of robust.py). `uncertainty_mm` is the reference instrument's standard
     uncertainty for joint angles with reference points (default 0.005 mm); `workspace` is the
-    sample the predicted error is propagated over. `model` ("dh+harmonics", ...:
+    sample the predicted error is propagated over (default: the arm's joint ranges, workspace_of).
+    `model` ("dh+harmonics", ...:
     error_model.py) names the blocks whose terms are freed by default (default: the nominal's
     blocks); absent blocks are added at zero. `joint_resolution_deg` is the encoder step
     (360 / counts per revolution; one value or one per joint): the rejection rule then allows
@@ -369,7 +370,7 @@ def identify(
         unit_mm=data.unit_mm,
         stated=data.stated,
         assumed=data.assumed,
-        workspace=workspace,
+        workspace=workspace or workspace_of(nominal),
         errors=[b.point_errors(*state) for b, state in zip(blocks, after, strict=True)],
     )
     sigma_mm, spread = assessment.sigma_mm, assessment.uncertainties

@@ -87,6 +87,26 @@ def _finite(value: Any, where: str) -> float:
     return number
 
 
+def joint_ranges(value: Any) -> tuple[tuple[float, float], ...]:
+    """The arm's joint ranges, `joint_ranges_deg` of a parameter set: one [low, high] per
+    joint, degrees, low < high, at most one turn wide, within ±360°."""
+    where = "joint_ranges_deg"
+    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != JOINTS:
+        raise ParameterSetError(f"{where}: expected {JOINTS} [low, high] pairs in degrees")
+    ranges = []
+    for i, pair in enumerate(value, start=1):
+        if not isinstance(pair, Sequence) or isinstance(pair, str) or len(pair) != 2:
+            raise ParameterSetError(f"{where}[{i}]: expected [low, high] in degrees")
+        low, high = (_finite(v, f"{where}[{i}]") for v in pair)
+        if not (-360.0 <= low < high <= 360.0 and high - low <= 360.0):
+            raise ParameterSetError(
+                f"{where}[{i}]: expected low < high within -360..360 degrees, at most 360 "
+                f"apart, got [{low:g}, {high:g}]"
+            )
+        ranges.append((low, high))
+    return tuple(ranges)
+
+
 def _numbers(values: tuple[Any, ...], kind: str) -> tuple[float, ...]:
     """`_finite` of each value; the message is only built for a bad one (a solver makes many
     sets, from Python floats: their sum is finite only when each one is)."""
@@ -149,6 +169,9 @@ class ParameterSet:
             raise ParameterSetError("probe_mm: expected [x, y, z] in mm")
         own = ("model", "joints", "probe_mm", *BLOCKS)
         extras = {k: v for k, v in document.items() if k not in own}
+        if "joint_ranges_deg" in extras:
+            ranges = joint_ranges(extras["joint_ranges_deg"])
+            extras["joint_ranges_deg"] = [list(r) for r in ranges]
         try:
             terms = ErrorTerms.from_dict(document)
         except ErrorModelError as exc:

@@ -2,10 +2,11 @@
 
 The predicted error of a calibration is the propagated point uncertainty over this sample, so
 it says what the identified geometry is worth where the arm will measure, not only where it was
-calibrated. The sample is WORKSPACE_POSES poses drawn uniformly within the joint ranges (the
-paper's: every joint over [-180, 180] degrees) with a fixed seed, keeping those whose probe tip
-is above the arm's mounting plane (z >= 0 in the base frame, nominal geometry): an arm on a
-table or a tripod cannot reach below it.
+calibrated. The sample is WORKSPACE_POSES poses drawn uniformly within the joint ranges with a
+fixed seed, keeping those whose probe tip is above the arm's mounting plane (z >= 0 in the base
+frame, nominal geometry): an arm on a table or a tripod cannot reach below it. The ranges are
+the arm's (its parameter set's `joint_ranges_deg`: a real arm's hinge joints stop well short
+of a turn), else the paper's: every joint over [-180, 180] degrees.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.forward import probe_points
-from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
+from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet, joint_ranges
 
 JOINT_RANGES_DEG: tuple[tuple[float, float], ...] = ((-180.0, 180.0),) * JOINTS
 WORKSPACE_POSES = 500
@@ -113,3 +114,18 @@ def joint_of(name: str) -> int | None:
 
 
 DEFAULT_WORKSPACE = Workspace()
+_KNOWN: dict[tuple[tuple[float, float], ...], Workspace] = {}
+"""Workspaces by joint ranges, each keeping its samples: a few arms per daemon."""
+
+
+def workspace_of(parameters: ParameterSet) -> Workspace:
+    """The workspace of the arm `parameters` describes: its `joint_ranges_deg`, if stated."""
+    stated = parameters.extras.get("joint_ranges_deg")
+    if stated is None:
+        return DEFAULT_WORKSPACE
+    ranges = joint_ranges(stated)
+    if ranges == DEFAULT_WORKSPACE.ranges_deg:
+        return DEFAULT_WORKSPACE
+    if ranges not in _KNOWN and len(_KNOWN) >= 8:
+        _KNOWN.clear()
+    return _KNOWN.setdefault(ranges, Workspace(ranges_deg=ranges))

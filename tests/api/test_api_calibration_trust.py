@@ -107,3 +107,22 @@ def test_the_arms_encoder_quantization_on_exact_references_is_not_an_outlier(
     assert http.post("/v1/calibrations", json=body).json()["robust"]["joint_resolution_deg"] is None
     for bad in ([0.001] * 5, -0.001, 1.0, "fine"):
         problem(http.post("/v1/calibrations", json={**body, "joint_resolution_deg": bad}), 422)
+
+
+def test_guidance_keeps_to_the_active_arms_joint_ranges(http: httpx.Client) -> None:
+    active = http.get("/v1/parameters/active").json()
+    hinges = [[-180, 180], [-120, 120], [-180, 180], [-150, 150], [-180, 180], [-110, 110]]
+    bad = {**active["parameters"], "joint_ranges_deg": hinges[:5]}
+    problem(http.post("/v1/parameters", json=bad), 422)
+    uploaded = http.post("/v1/parameters", json={**bad, "joint_ranges_deg": hinges})
+    assert uploaded.status_code == 201, uploaded.text
+    try:
+        assert http.post(f"/v1/parameters/{uploaded.json()['id']}/activate").status_code == 200
+        session = http.post("/v1/sessions", json={"name": "ranges"}).json()["id"]
+        found = http.get(f"/v1/sessions/{session}/guidance", params={"count": 20}).json()
+        assert found["workspace"]["joint_ranges_deg"] == hinges
+        low, high = np.array(hinges, dtype=float).T
+        poses = np.array([s["q_deg"] for s in found["suggestions"]])
+        assert np.all((poses >= low) & (poses <= high))
+    finally:
+        http.post(f"/v1/parameters/{active['id']}/activate")
