@@ -221,9 +221,11 @@ def calibration_figures(base: str, counts: list[int], repeats: int) -> None:
                 api.append(time.perf_counter() - started)
                 response.raise_for_status()
             api_ms, lib_ms = statistics.median(api) * 1e3, statistics.median(library) * 1e3
+            ratio = api_ms / lib_ms
+            bar = "" if count != 2000 else f" (bar 1.5x: {'met' if ratio <= 1.5 else 'MISSED'})"
             print(
                 f"  calibration, {count:5d} points: POST {api_ms:8.1f} ms median of {repeats}; "
-                f"identify() here {lib_ms:8.1f} ms; ratio {api_ms / lib_ms:5.2f}"
+                f"identify() here {lib_ms:8.1f} ms; ratio {ratio:5.2f}{bar}"
             )
             if count == max(counts):
                 during = asyncio.run(rate_during_calibration(base, session_id))
