@@ -201,21 +201,31 @@ def outliers(points: Iterable[Mapping[str, Any]], mode: str, robust: bool) -> di
     }
 
 
+def _consequence(component: VarianceComponent, alone: bool) -> str:
+    """What a kind's wrong uncertainty does to the fit. The covariance is scaled by the scatter
+    found (the unit variance), so with one kind its uncertainties stand; among several, the
+    kinds are weighed against each other by what was stated."""
+    if alone:
+        return (
+            "the reported uncertainties come from the scatter found and stand; the value used "
+            "for the kind is what is off"
+        )
+    if (component.estimated_mm or 0.0) > component.stated_mm:
+        return "the fit trusts this kind too much and the reported uncertainties are too small"
+    return "the fit trusts this kind too little against the others"
+
+
 def inconsistent_weights(components: Sequence[VarianceComponent]) -> dict[str, Any] | None:
     bad = [c for c in components if c.consistent is False and c.estimated_mm is not None]
     if not bad:
         return None
+    alone = sum(c.estimated_mm is not None for c in components) == 1
     parts = [
         f"{c.kind}: "
         + ("assumed (none was stated) " if c.assumed else "stated ")
         + f"{1e3 * c.stated_mm:.3g} µm, the residuals say "
         f"{1e3 * (c.estimated_mm or 0.0):.3g} µm (chi-square {c.chi_square:.3g} on "
-        f"{c.redundancy:.3g} degrees of freedom, p = {c.p_value:.2g}; "
-        + (
-            "the fit trusts this kind too much and the reported uncertainties are too small)"
-            if (c.estimated_mm or 0.0) > c.stated_mm
-            else "it scatters less than stated, so the reported uncertainties are pessimistic)"
-        )
+        f"{c.redundancy:.3g} degrees of freedom, p = {c.p_value:.2g}; {_consequence(c, alone)})"
         for c in bad
     ]
     return {
@@ -225,6 +235,6 @@ def inconsistent_weights(components: Sequence[VarianceComponent]) -> dict[str, A
         + " disagree with the scatter found — "
         + "; ".join(parts)
         + ": state the estimated uncertainty for the kind (uncertainty_mm) and refit, or find "
-        "why it scatters more than its certificate says",
+        "why it scatters otherwise than its certificate says",
         "kinds": [c.kind for c in bad],
     }

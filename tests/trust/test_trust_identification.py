@@ -122,6 +122,7 @@ def test_bars_stated_at_1_um_but_scattering_10_um_are_inconsistent_weights() -> 
     result = identify(NOMINAL, observations=_bars(0.010, 0.001))
     warning = next(w for w in result.warnings if w["code"] == "inconsistent_weights")
     assert "length" in warning["kinds"]
+    assert "the fit trusts this kind too much" in warning["message"]
     components = {c["kind"]: c for c in result.to_dict()["variance_components"]}
     assert components["length"]["estimated_mm"] > 3 * components["length"]["stated_mm"]
     # The over-weighted bars bend the geometry, so the seats scatter a little more too.
@@ -139,6 +140,11 @@ def test_reference_uncertainty_stated_wrong_is_inconsistent_and_scales_the_unit_
     component = result.to_dict()["variance_components"][0]
     assert component["kind"] == "reference" and component["stated_mm"] == 0.005
     assert 0.016 < component["estimated_mm"] < 0.024
+    # One kind: the covariance is scaled by the scatter found, so its uncertainties stand.
+    warning = next(w for w in result.warnings if w["code"] == "inconsistent_weights")
+    assert "the reported uncertainties come from the scatter found" in warning["message"]
+    rescaled = identify(NOMINAL, q, points, uncertainty_mm=0.02)
+    assert rescaled.uncertainties == pytest.approx(result.uncertainties, rel=1e-9)
     assert "inconsistent_weights" not in codes(identify(NOMINAL, q, points, uncertainty_mm=0.02))
 
 
