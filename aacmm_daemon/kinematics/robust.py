@@ -75,10 +75,10 @@ def encoder_steps_rad(resolution_deg: object) -> np.ndarray | None:
         raise CalibrationError(
             f"joint_resolution_deg must be one number or {JOINTS}, in degrees"
         ) from None
-    if not (np.all(np.isfinite(steps)) and np.all(steps >= 0.0) and np.all(steps < 1.0)):
+    if not (np.all(np.isfinite(steps)) and np.all(steps >= 0.0) and np.all(steps <= 360.0)):
         raise CalibrationError(
-            "joint_resolution_deg must be finite, at least 0 and below 1 degree (the encoder "
-            "step: 360 / counts per revolution)"
+            "joint_resolution_deg must be between 0 and 360 degrees (the encoder step: 360 / "
+            "counts per revolution)"
         )
     return np.radians(steps)
 

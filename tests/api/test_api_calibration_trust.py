@@ -105,7 +105,7 @@ def test_the_arms_encoder_quantization_on_exact_references_is_not_an_outlier(
     assert "outliers" not in [w["code"] for w in found["warnings"]]
     body = {"session_id": session, "joint_resolution_deg": 0}
     assert http.post("/v1/calibrations", json=body).json()["robust"]["joint_resolution_deg"] is None
-    for bad in ([0.001] * 5, -0.001, 1.0, "fine"):
+    for bad in ([0.001] * 5, -0.001, 361.0, "fine"):
         problem(http.post("/v1/calibrations", json={**body, "joint_resolution_deg": bad}), 422)
 
 

@@ -70,7 +70,7 @@ def test_a_2_um_blunder_is_still_flagged_and_the_report_states_the_resolution() 
     assert plain["robust"]["joint_resolution_deg"] is None
 
 
-@pytest.mark.parametrize("bad", [-1e-5, 1.0, float("nan"), [STEP_DEG] * 5, "fine", [[STEP_DEG]]])
+@pytest.mark.parametrize("bad", [-1e-5, 361.0, float("nan"), [STEP_DEG] * 5, "fine", [[STEP_DEG]]])
 def test_a_bad_joint_resolution_is_refused(bad: object) -> None:
     q, reference = exact_references(30, 2)
     with pytest.raises(CalibrationError, match="joint_resolution_deg"):
@@ -97,3 +97,14 @@ def test_calibrate_takes_the_joint_resolution(
     assert report["robust"]["outliers"] == 0
     assert calibrate.run(parser.parse_args([*base, "--joint-resolution", "fine"])) == 2
     assert "--joint-resolution" in capsys.readouterr().err
+
+
+def test_a_coarse_encoder_is_allowed_for_and_refuses_nothing() -> None:
+    """A 360-count encoder (1° steps, allowed by the wire protocol) quantizes the point by
+    millimetres: that is its scatter, not a blunder."""
+    rng = np.random.default_rng(6)
+    q = DEFAULT_WORKSPACE.draw(150, rng)
+    q = q[probe_points(NOMINAL, q)[:, 2] >= 0.0][:60]
+    reference = probe_points(TRUTH, q)
+    report = identify(NOMINAL, np.round(q), reference, joint_resolution_deg=1.0).to_dict()
+    assert report["robust"]["outliers"] == 0

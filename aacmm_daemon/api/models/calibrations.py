@@ -17,7 +17,7 @@ MODEL_PATTERN = r"^dh(\+(harmonics|compliance|thermal))*$"
 
 
 SessionIds = Annotated[list[Id], Field(min_length=1, max_length=200)]
-EncoderStep = Annotated[float, Field(ge=0.0, lt=1.0)]
+EncoderStep = Annotated[float, Field(ge=0.0, le=360.0)]
 
 
 class CalibrationRequest(RequestBody):
