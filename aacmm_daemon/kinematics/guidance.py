@@ -103,7 +103,7 @@ def suggest_poses(
 ) -> Guidance:
     """The next `count` poses to capture after `q_deg` (N x 6 degrees, may be empty), within
     `workspace` (default: the arm's joint ranges, workspace_of)."""
-    workspace = workspace or workspace_of(parameters)
+    workspace = workspace_of(parameters) if workspace is None else workspace
     if not 1 <= count <= MAX_SUGGESTIONS:
         raise CalibrationError(f"count must be between 1 and {MAX_SUGGESTIONS}, got {count}")
     if not (math.isfinite(uncertainty_mm) and uncertainty_mm > 0.0):

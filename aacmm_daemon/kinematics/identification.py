@@ -370,7 +370,7 @@ def identify(
         unit_mm=data.unit_mm,
         stated=data.stated,
         assumed=data.assumed,
-        workspace=workspace or workspace_of(nominal),
+        workspace=workspace_of(nominal) if workspace is None else workspace,
         errors=[b.point_errors(*state) for b, state in zip(blocks, after, strict=True)],
     )
     sigma_mm, spread = assessment.sigma_mm, assessment.uncertainties

@@ -54,8 +54,9 @@ MAD_TO_SIGMA = 1.4826
 MIN_SCALE_ROWS = 30
 FLOOR_MM = 1e-6
 MAX_REWEIGHTS = 20
-THETA_COLUMNS = [INDEX[f"theta{j}"] for j in range(1, JOINTS + 1)]
 WEIGHT_TOLERANCE = 1e-3
+THETA_COLUMNS = [INDEX[f"theta{j}"] for j in range(1, JOINTS + 1)]
+"""The joint offsets' Jacobian columns: a row's derivatives in the joint angles."""
 
 
 def check_mode(mode: str) -> RobustMode:
