@@ -18,7 +18,8 @@ next to a baseline measured in the same run:
 - live points per second one WebSocket client receives unthrottled (?rate_hz=0), against the
   frame rate the arm produces, at the default 1 kHz and at a 10 kHz emulated arm;
 - POST /v1/calibrations latency for 50 and 2,000 points, against calling identify() on the
-  same data in this process, and the stream rate seen while the 2,000-point run works.
+  same data in this process, and the stream a connected client sees while the 2,000-point run
+  works (points/s and the longest wait between its messages).
 """
 
 from __future__ import annotations
@@ -228,26 +229,36 @@ def calibration_figures(base: str, counts: list[int], repeats: int) -> None:
                 f"identify() here {lib_ms:8.1f} ms; ratio {ratio:5.2f}{bar}"
             )
             if count == max(counts):
-                during = asyncio.run(rate_during_calibration(base, session_id))
-                print(f"  stream during that calibration: {during:7.0f} points/s")
+                during, gap = asyncio.run(rate_during_calibration(base, session_id))
+                print(
+                    f"  stream during that calibration: {during:7.0f} points/s, longest wait "
+                    f"between messages {gap:.1f} ms"
+                )
 
 
-async def rate_during_calibration(base: str, session_id: int) -> float:
+async def rate_during_calibration(base: str, session_id: int) -> tuple[float, float]:
+    """Live points/s a stream client that is already receiving gets while a calibration runs,
+    and the longest wait between its messages then (ms)."""
     async with httpx.AsyncClient(base_url=base, timeout=600) as http:
-        running = asyncio.create_task(
-            http.post("/v1/calibrations", json={"session_id": session_id})
-        )
         uri = base.replace("http", "ws") + "/v1/points/stream?rate_hz=0"
-        received, started = 0, time.perf_counter()
         async with websockets.connect(uri, max_queue=None) as ws:
+            await ws.recv()  # streaming before the calibration starts
+            received, longest = 0, 0.0
+            started = last = time.perf_counter()
+            running = asyncio.create_task(
+                http.post("/v1/calibrations", json={"session_id": session_id})
+            )
             while not running.done():
                 try:
-                    received += points_in(await asyncio.wait_for(ws.recv(), 0.5))
+                    message = await asyncio.wait_for(ws.recv(), 0.5)
                 except TimeoutError:
                     continue
-        elapsed = time.perf_counter() - started
+                now = time.perf_counter()
+                longest, last = max(longest, now - last), now
+                received += points_in(message)
+            elapsed = time.perf_counter() - started
         (await running).raise_for_status()
-    return received / elapsed
+    return received / elapsed, longest * 1e3
 
 
 def main() -> None:
