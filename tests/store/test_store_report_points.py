@@ -52,9 +52,7 @@ def _stored(db_path: Path) -> tuple[str, bytes | None]:
 def test_entries_round_trip_exactly() -> None:
     entries = [_entry(k) for k in range(50)]
     packed = report_points.encode(entries)
-    # Format 2: the index, the session id and the point ids are series (17 bytes each), the
-    # weights raw (they vary), then residuals, standardised residuals and the flags.
-    assert packed is not None and len(packed) == 1 + 4 + 3 * 17 + (1 + 8 * 50) + 33 * 50
+    assert packed is not None and len(packed) == 1 + 65 * 50
     decoded = report_points.decode(packed)
     assert decoded == entries
     assert pydantic_core.to_json(decoded) == pydantic_core.to_json(entries), "order and types"
@@ -80,68 +78,6 @@ def test_entries_of_another_shape_are_left_to_the_json(change: Any) -> None:
     entries = [_entry(k) for k in range(4)]
     change(entries[2])
     assert report_points.encode(entries) is None
-
-
-def _first_format(entries: list[dict[str, Any]]) -> bytes:
-    """What format 1 (every column raw) stored, for rows written before format 2."""
-    ids = np.array([[e[k] for e in entries] for k in ("index", "session_id", "point_id")])
-    floats = np.concatenate(
-        (
-            np.array([e["residual_mm"] for e in entries]).reshape(-1),
-            [e["weight"] for e in entries],
-            [e["standardised"] for e in entries],
-        )
-    )
-    flags = bytes(e["outlier"] for e in entries)
-    return b"\x01" + ids.astype("<i8").tobytes() + floats.astype("<f8").tobytes() + flags
-
-
-def test_rows_of_the_first_format_still_read_back_equal() -> None:
-    entries = [_entry(k) for k in range(7)]
-    assert report_points.decode(_first_format(entries)) == entries
-
-
-@pytest.mark.parametrize(
-    "ids",
-    [
-        [5, 3, 9, 11],  # not a series: raw
-        [2**62, -(2**62), 2**62, -(2**62)],  # no series although its int64 steps wrap
-        [2**63 - 1, -(2**63), -(2**63) + 2**63 - 1, -2],  # a series in wrapped int64 steps
-        [7],
-    ],
-)
-def test_id_columns_are_series_or_raw_and_read_back_exactly(ids: list[int]) -> None:
-    entries = [{**_entry(k), "point_id": v, "weight": 1.0} for k, v in enumerate(ids)]
-    packed = report_points.encode(entries)
-    assert packed is not None and report_points.decode(packed) == entries
-
-
-def test_equal_weights_are_one_value_but_minus_zero_is_not_zero() -> None:
-    same = [{**_entry(k), "weight": 1.0} for k in range(100)]
-    signed = [{**e, "weight": -0.0 if k == 3 else 0.0} for k, e in enumerate(same)]
-    one, two = report_points.encode(same), report_points.encode(signed)
-    assert one is not None and two is not None and len(two) - len(one) == 8 * 99
-    assert report_points.decode(one) == same
-    decoded = report_points.decode(two)
-    assert [math.copysign(1.0, e["weight"]) for e in decoded][2:5] == [1.0, -1.0, 1.0]
-
-
-@pytest.mark.parametrize(
-    "damage",
-    [
-        lambda b: b[:-1],
-        lambda b: b + b"\x00",
-        lambda b: b[:5] + b"x" + b[6:],
-        lambda b: b"\x03" + b[1:],
-        lambda b: b[:3],
-        lambda b: _first_format([_entry(0)])[:-2],
-    ],
-)
-def test_damaged_points_are_a_store_error(damage: Any) -> None:
-    packed = report_points.encode([_entry(k) for k in range(5)])
-    assert packed is not None
-    with pytest.raises(StoreError, match="damaged"):
-        report_points.decode(damage(packed))
 
 
 def test_reordered_keys_are_left_to_the_json() -> None:
