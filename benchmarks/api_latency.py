@@ -18,8 +18,8 @@ next to a baseline measured in the same run:
 - live points per second one WebSocket client receives unthrottled (?rate_hz=0), against the
   frame rate the arm produces, at the default 1 kHz and at a 10 kHz emulated arm;
 - POST /v1/calibrations latency for 50 and 2,000 points, against calling identify() on the
-  same data in this process, and the stream a connected client sees while the 2,000-point run
-  works (points/s and the longest wait between its messages).
+  same data in this process, and what a stream client in a process of its own receives while
+  2,000-point calibrations run back to back (points/s, the longest wait between its messages).
 """
 
 from __future__ import annotations
@@ -229,36 +229,61 @@ def calibration_figures(base: str, counts: list[int], repeats: int) -> None:
                 f"identify() here {lib_ms:8.1f} ms; ratio {ratio:5.2f}{bar}"
             )
             if count == max(counts):
-                during, gap = asyncio.run(rate_during_calibration(base, session_id))
+                rate, busy, idle = stream_during_calibrations(http, base, session_id, 3.0)
                 print(
-                    f"  stream during that calibration: {during:7.0f} points/s, longest wait "
-                    f"between messages {gap:.1f} ms"
+                    f"  stream client (a process of its own) while these calibrations run back "
+                    f"to back for 3 s: {rate:7.0f} points/s; longest wait between messages "
+                    f"{busy:.1f} ms during them, {idle:.1f} ms otherwise"
                 )
 
 
-async def rate_during_calibration(base: str, session_id: int) -> tuple[float, float]:
-    """Live points/s a stream client that is already receiving gets while a calibration runs,
-    and the longest wait between its messages then (ms)."""
-    async with httpx.AsyncClient(base_url=base, timeout=600) as http:
-        uri = base.replace("http", "ws") + "/v1/points/stream?rate_hz=0"
-        async with websockets.connect(uri, max_queue=None) as ws:
-            await ws.recv()  # streaming before the calibration starts
-            received, longest = 0, 0.0
-            started = last = time.perf_counter()
-            running = asyncio.create_task(
-                http.post("/v1/calibrations", json={"session_id": session_id})
-            )
-            while not running.done():
-                try:
-                    message = await asyncio.wait_for(ws.recv(), 0.5)
-                except TimeoutError:
-                    continue
-                now = time.perf_counter()
-                longest, last = max(longest, now - last), now
-                received += points_in(message)
-            elapsed = time.perf_counter() - started
-        (await running).raise_for_status()
-    return received / elapsed, longest * 1e3
+STREAM_LISTENER = """
+import asyncio, json, sys, time
+import websockets
+
+async def listen(uri: str, seconds: float) -> None:
+    async with websockets.connect(uri, max_queue=None) as ws:
+        await ws.recv()
+        print("ready", flush=True)
+        seen, end = [], time.monotonic() + seconds
+        while time.monotonic() < end:
+            message = json.loads(await ws.recv())
+            count = {"point": 1, "points": len(message.get("points", ()))}.get(message["type"], 0)
+            seen.append((time.monotonic(), count))
+    print(json.dumps(seen), flush=True)
+
+asyncio.run(listen(sys.argv[1], float(sys.argv[2])))
+"""
+
+
+def stream_during_calibrations(
+    http: httpx.Client, base: str, session_id: int, seconds: float
+) -> tuple[float, float, float]:
+    """A stream client in a process of its own (so that its waits are the daemon's, not this
+    process's), while calibrations run back to back for `seconds`: the points/s it receives
+    and the longest wait between its messages during them, and otherwise (ms)."""
+    uri = base.replace("http", "ws") + "/v1/points/stream?rate_hz=0"
+    argv = [sys.executable, "-c", STREAM_LISTENER, uri, str(seconds + 1.0)]
+    listener = subprocess.Popen(argv, stdout=subprocess.PIPE, text=True)
+    assert listener.stdout is not None
+    if listener.stdout.readline().strip() != "ready":
+        raise SystemExit("the stream listener did not start")
+    spans: list[tuple[float, float]] = []
+    started = time.monotonic()
+    while time.monotonic() < started + seconds:
+        begun = time.monotonic()
+        http.post("/v1/calibrations", json={"session_id": session_id}).raise_for_status()
+        spans.append((begun, time.monotonic()))
+    seen = np.array(json.loads(listener.stdout.readline()))
+    listener.wait()
+    times, counts = seen[:, 0], seen[:, 1]
+    gaps, ends = np.diff(times), times[1:]
+    during = np.zeros(len(gaps), dtype=bool)
+    for begun, done in spans:
+        during |= (ends > begun) & (ends <= done)
+    window = (times > started) & (times <= spans[-1][1])
+    rate = float(counts[window].sum()) / (spans[-1][1] - started)
+    return rate, float(gaps[during].max()) * 1e3, float(gaps[~during].max()) * 1e3
 
 
 def main() -> None:
