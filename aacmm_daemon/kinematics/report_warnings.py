@@ -216,10 +216,17 @@ def _consequence(component: VarianceComponent, alone: bool) -> str:
 
 
 def inconsistent_weights(components: Sequence[VarianceComponent]) -> dict[str, Any] | None:
-    bad = [c for c in components if c.consistent is False and c.estimated_mm is not None]
+    """Kinds whose scatter disagrees with their uncertainty; not a lone kind whose uncertainty
+    nobody stated: it is weighed against no other and changes no reported uncertainty, so
+    there is nothing wrong to tell (the variance component still shows the scatter)."""
+    alone = sum(c.estimated_mm is not None for c in components) == 1
+    bad = [
+        c
+        for c in components
+        if c.consistent is False and c.estimated_mm is not None and not (alone and c.assumed)
+    ]
     if not bad:
         return None
-    alone = sum(c.estimated_mm is not None for c in components) == 1
     parts = [
         f"{c.kind}: "
         + ("assumed (none was stated) " if c.assumed else "stated ")

@@ -7,6 +7,8 @@ import pytest
 
 from aacmm_daemon.emulator import scenarios
 from aacmm_daemon.kinematics import ParameterSet, identify, paper_truth, probe_points
+from aacmm_daemon.kinematics.diagnostics import VarianceComponent
+from aacmm_daemon.kinematics.report_warnings import inconsistent_weights
 from aacmm_daemon.kinematics.workspace import DEFAULT_WORKSPACE
 
 NOMINAL = ParameterSet.nominal()
@@ -185,8 +187,8 @@ def test_an_uncertainty_nobody_stated_is_called_assumed() -> None:
     unstated = identify(NOMINAL, q, reference).to_dict()
     (component,) = unstated["variance_components"]
     assert component["assumed"] is True and component["consistent"] is False
-    warning = next(w for w in unstated["warnings"] if w["code"] == "inconsistent_weights")
-    assert "reference: assumed (none was stated) 5 µm" in warning["message"]
+    # A lone kind nobody stated an uncertainty for: nothing is misweighted, nothing to warn.
+    assert "inconsistent_weights" not in [w["code"] for w in unstated["warnings"]]
     stated = identify(NOMINAL, q, reference, uncertainty_mm=0.005).to_dict()
     assert stated["variance_components"][0]["assumed"] is False
     warning = next(w for w in stated["warnings"] if w["code"] == "inconsistent_weights")
@@ -198,3 +200,15 @@ def test_an_uncertainty_nobody_stated_is_called_assumed() -> None:
         for c in identify(NOMINAL, observations=document).to_dict()["variance_components"]
     }
     assert components["seat"]["assumed"] is True and components["length"]["assumed"] is False
+
+
+def test_an_assumed_kind_among_others_is_warned_as_assumed() -> None:
+    def component(kind: str, assumed: bool, estimated_mm: float) -> VarianceComponent:
+        return VarianceComponent(kind, 90, 80.0, 8000.0, 0.005, estimated_mm, 1e-9, False, assumed)
+
+    both = [component("seat", True, 0.05), component("length", False, 0.001)]
+    warning = inconsistent_weights(both)
+    assert warning is not None and warning["kinds"] == ["seat", "length"]
+    assert "seat: assumed (none was stated) 5 µm" in warning["message"]
+    assert "length: stated 5 µm" in warning["message"]
+    assert inconsistent_weights([component("reference", True, 0.05)]) is None
