@@ -32,9 +32,19 @@ def test_guided_onsite_calibration_activate_and_roll_back(page: Page, http: http
     page.wait(lambda d: "Articulation 1 of 10" in page.text("#calib-guide-step"))
     assert "cone A" in page.text("#calib-guide-step")
     page.screenshot("calibration-guide")
-    page.click("#calib-guide-emulate-all")
-    page.wait(lambda d: "FIRST end" in page.text("#calib-guide-step"))
+    # One pose at a time through the cones until the guide asks for the bar's first end, a
+    # state that stays until the next click: with "all remaining poses" it can come and go
+    # between two looks at the page, and waiting for it then timed out now and then.
+    for _ in range(100):
+        shown = page.wait(lambda d: page.text("#calib-guide-step"))
+        if "FIRST end" in shown:
+            break
+        page.click("#calib-guide-emulate-step")
+        page.wait(lambda d, before=shown: page.text("#calib-guide-step") != before)
+    else:
+        raise AssertionError(f"the guide never asked for the bar; it shows {shown!r}")
     page.screenshot("calibration-guide-bar")
+    page.click("#calib-guide-emulate-all")
     page.visible("#calib-report")
     page.check()
 
