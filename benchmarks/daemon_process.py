@@ -1,7 +1,7 @@
 """Benchmarks' daemon processes: `aacmm-daemon serve` (on its emulated arm or on a serial arm)
 and a bare `aacmm-daemon emulate` arm, each in a process of its own, as deployed.
 
-Used by api_latency.py and service_load.py.
+Used by api_latency.py, service_load.py and ippdme_latency.py.
 """
 
 from __future__ import annotations

@@ -1,11 +1,11 @@
 """Probe trigger -> I++ DME manual-hit event latency, beside trigger -> WebSocket message.
 
 Run: ``python benchmarks/ippdme_latency.py`` (``--quick`` for fewer triggers). The daemon
-runs in its own process (``serve --emulator --ippdme-port 0``); one I++ client (StartSession,
-EnableUser, OnPtMeasReport(X(), Y(), Z(), IJK(), R())) and one WebSocket client listen at the
-same time, and every trigger's latency is measured on both from the instant the arm latched it
-(the event's host_time, the same clock as this process). The WebSocket path is the baseline:
-the ratio says what the I++ path adds.
+runs in its own process (``serve --emulator``, its I++ DME server on a free port); one I++
+client (StartSession, EnableUser, OnPtMeasReport(X(), Y(), Z(), IJK(), R())) and one WebSocket
+client listen at the same time, and every trigger's latency is measured on both from the
+instant the arm latched it (the event's host_time, the same clock as this process). The
+WebSocket path is the baseline: the ratio says what the I++ path adds.
 """
 
 from __future__ import annotations
@@ -13,11 +13,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import os
 import re
-import signal
-import subprocess
-import sys
 import tempfile
 import time
 from collections.abc import Iterator
@@ -27,45 +23,22 @@ from pathlib import Path
 import httpx
 import numpy as np
 import websockets
+from daemon_process import daemon
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-HTTP = re.compile(r"API listening on http://127\.0\.0\.1:(\d+)/")
 IPPDME = re.compile(r"I\+\+ DME server listening on 127\.0\.0\.1:(\d+)")
 
 
 @contextmanager
-def daemon(workdir: Path) -> Iterator[tuple[str, int]]:
-    """(HTTP base URL, I++ port) of a daemon process on free ports."""
-    log = workdir / "daemon.log"
-    (workdir / "config.toml").write_text("")
-    environment = {k: v for k, v in os.environ.items() if not k.startswith("AACMM_")}
-    environment["PYTHONPATH"] = str(REPO_ROOT)
-    argv = ["serve", "--emulator", "--pose", "10,20,30,40,50,60", "--ippdme-port", "0"]
-    argv += ["--http-port", "0", "--data-dir", str(workdir / "data")]
-    argv += ["--config", str(workdir / "config.toml")]
-    with log.open("w") as stderr:
-        process = subprocess.Popen(
-            [sys.executable, "-m", "aacmm_daemon", *argv],
-            cwd=REPO_ROOT,
-            env=environment,
-            stdout=subprocess.DEVNULL,
-            stderr=stderr,
-        )
-    try:
-        deadline = time.monotonic() + 60
-        while not ((http := HTTP.search(log.read_text())) and IPPDME.search(log.read_text())):
-            if process.poll() is not None or time.monotonic() > deadline:
-                raise SystemExit(f"the daemon did not start:\n{log.read_text()}")
+def ippdme_daemon(workdir: Path) -> Iterator[tuple[str, int]]:
+    """(HTTP base URL, I++ port) of a daemon process (daemon_process.py) with its I++ DME
+    server on a free port."""
+    with daemon(1000, workdir, settings={"AACMM_IPPDME_PORT": "0"}) as (base, _):
+        log, deadline = workdir / "daemon.log", time.monotonic() + 60
+        while not (found := IPPDME.search(log.read_text())):
+            if time.monotonic() > deadline:
+                raise SystemExit(f"the I++ DME server did not start:\n{log.read_text()}")
             time.sleep(0.05)
-        base = f"http://127.0.0.1:{http.group(1)}"
-        port = int(IPPDME.search(log.read_text()).group(1))  # type: ignore[union-attr]
-        with httpx.Client(base_url=base) as client:
-            while not client.get("/healthz").json()["connected"]:
-                time.sleep(0.05)
-        yield base, port
-    finally:
-        process.send_signal(signal.SIGTERM)
-        process.wait(30)
+        yield base, int(found.group(1))
 
 
 async def ipp_transaction(
@@ -121,7 +94,7 @@ def main() -> None:
     count = 50 if parser.parse_args().quick else 300
     with (
         tempfile.TemporaryDirectory(prefix="aacmm-bench-") as scratch,
-        daemon(Path(scratch)) as (
+        ippdme_daemon(Path(scratch)) as (
             base,
             port,
         ),

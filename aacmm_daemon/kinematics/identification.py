@@ -27,7 +27,6 @@ from typing import Any
 
 import numpy as np
 
-from aacmm_daemon.kinematics.artefacts import check_uncertainty
 from aacmm_daemon.kinematics.assessment import Assessment, assess
 from aacmm_daemon.kinematics.block_stack import (
     all_poses,
@@ -40,9 +39,14 @@ from aacmm_daemon.kinematics.conditioning import check_conditioning, gram_singul
 from aacmm_daemon.kinematics.errors import CalibrationError
 from aacmm_daemon.kinematics.free_parameters import free_names, model_blocks
 from aacmm_daemon.kinematics.identifiability import RANK_TOLERANCE, Dependency
+from aacmm_daemon.kinematics.identification_data import (
+    check_counts,
+    identification_data,
+    validation_blocks,
+)
 from aacmm_daemon.kinematics.jacobian import column_index, external_vector
-from aacmm_daemon.kinematics.observation_set import DEFAULT_UNCERTAINTY_MM, ObservationSet
-from aacmm_daemon.kinematics.observations import ObservationBlock, ReferencePoints, minimum_poses
+from aacmm_daemon.kinematics.observation_set import ObservationSet
+from aacmm_daemon.kinematics.observations import ObservationBlock
 from aacmm_daemon.kinematics.parameters import (
     ParameterSet,
     is_angle,
@@ -107,104 +111,6 @@ class IdentificationResult:
         `point_columns` its `points` are a PointResiduals, the same entries held as columns
         (for the store, which writes them as columns)."""
         return report_dict(self, point_columns=point_columns)
-
-
-@dataclass(frozen=True)
-class _Data:
-    blocks: list[ObservationBlock]
-    description: str
-    unit_mm: float
-    stated: Mapping[str, float]
-    assumed: frozenset[str]
-    """Kinds whose uncertainty nobody stated (the default is used)."""
-
-
-def _data(
-    q_deg: object,
-    reference_mm: object,
-    observations: object,
-    weights: object,
-    uncertainty_mm: float | None,
-) -> _Data:
-    if observations is None:
-        if q_deg is None or reference_mm is None:
-            raise CalibrationError(
-                "nothing to calibrate from: give joint angles and reference points, or an "
-                "observation set (observations=...)"
-            )
-        block = ReferencePoints(q_deg, reference_mm, weights, label="identification poses")
-        unit = DEFAULT_UNCERTAINTY_MM["reference"]
-        if uncertainty_mm is not None:
-            unit = check_uncertainty(uncertainty_mm, "the reference instrument's uncertainty_mm")
-        assumed = frozenset() if uncertainty_mm is not None else frozenset({"reference"})
-        return _Data([block], f"{block.poses} reference points", unit, {"reference": unit}, assumed)
-    if uncertainty_mm is not None:
-        raise CalibrationError(
-            "an observation set states its uncertainties itself: put the reference "
-            "instrument's into its uncertainty_mm.reference"
-        )
-    if q_deg is not None or reference_mm is not None:
-        raise CalibrationError(
-            "give either joint angles with reference points or an observation set, not both: "
-            "put the reference points into the observation set"
-        )
-    if weights is not None:
-        raise CalibrationError(
-            "weights apply to joint angles with reference points; in an observation set, state "
-            "uncertainty_mm per kind or per item instead"
-        )
-    data = ObservationSet.coerce(observations)
-    stated, assumed = _stated(data)
-    return _Data(data.blocks(), data.describe(), data.unit_mm, stated, assumed)
-
-
-def _stated(data: ObservationSet) -> tuple[dict[str, float], frozenset[str]]:
-    """Per kind, the median stated uncertainty over its items (the set's value where unstated),
-    and the kinds for which neither the set nor any item states one."""
-    u = data.uncertainty_mm
-    own: dict[str, list[float | None]] = {
-        "seat": [p.uncertainty_mm for p in data.fixed_points],
-        "length": [d.uncertainty_mm for d in data.distances],
-        "sphere": [s.uncertainty_mm for s in data.spheres],
-    }
-    if data.reference_points is not None:
-        spread = data.reference_points.uncertainty_mm
-        own["reference"] = [None if np.isnan(v) else float(v) for v in spread]
-    values = {k: float(np.median([v or u[k] for v in items])) for k, items in own.items() if items}
-    assumed = {k for k, items in own.items() if k not in data.stated_kinds and not any(items)}
-    return {**u, **values}, frozenset(assumed | (set(u) - set(own) - data.stated_kinds))
-
-
-def _check_counts(data: _Data, names: Sequence[str]) -> None:
-    """Refuse fewer equations than identifiable parameters (the free ones minus the fixed)."""
-    equations = sum(b.equations for b in data.blocks)
-    nuisance = len(nuisance_names(data.blocks))
-    if equations >= len(names) + nuisance:
-        return
-    if nuisance == 0 and len(data.blocks) == 1:
-        poses = data.blocks[0].poses
-        raise CalibrationError(
-            f"{poses} poses give {equations} equations, fewer than the {len(names)} identifiable "
-            f"parameters: capture at least {minimum_poses(len(names))} poses "
-            "(each pose gives 3 equations; at least one equation per identifiable parameter)"
-        )
-    raise CalibrationError(
-        f"{data.description} give {equations} equations, fewer than the {len(names)} "
-        f"identifiable parameters plus {nuisance} artefact coordinates: touch the seats in more "
-        "articulations, probe more sphere points, or add reference points"
-    )
-
-
-def _validation(validation: object) -> list[ObservationBlock] | None:
-    if validation is None:
-        return None
-    if isinstance(validation, ObservationSet | Mapping):
-        return ObservationSet.coerce(validation, "validation").blocks()
-    if not isinstance(validation, Sequence) or len(validation) != 2:
-        raise CalibrationError(
-            "validation must be a pair (joint angles, reference points) or an observation set"
-        )
-    return [ReferencePoints(validation[0], validation[1], label="validation poses", distinct=False)]
 
 
 def _validation_report(
@@ -319,12 +225,12 @@ def identify(
     nominal = nominal.with_blocks(blocks)
     index = column_index(nominal)
     names = free_names(free, nominal, blocks)
-    data = _data(q_deg, reference_mm, observations, weights, uncertainty_mm)
+    data = identification_data(q_deg, reference_mm, observations, weights, uncertainty_mm)
     blocks = data.blocks
-    checked = _validation(validation)
+    checked = validation_blocks(validation)
     structure = analyse_structure(blocks, nominal, names)
     kept = list(structure.kept)
-    _check_counts(data, kept)
+    check_counts(data, kept)
     require_scale(structure)
     artefact_names = nuisance_names(blocks)
     start_nuisance = fit_nuisance(blocks, nominal)
