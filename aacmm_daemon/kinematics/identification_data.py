@@ -85,8 +85,8 @@ def stated_uncertainties(data: ObservationSet) -> tuple[dict[str, float], frozen
         spread = data.reference_points.uncertainty_mm
         own["reference"] = [None if np.isnan(v) else float(v) for v in spread]
     values = {k: float(np.median([v or u[k] for v in items])) for k, items in own.items() if items}
-    assumed = {k for k, items in own.items() if k not in data.stated_kinds and not any(items)}
-    return {**u, **values}, frozenset(assumed | (set(u) - set(own) - data.stated_kinds))
+    assumed = {k for k in u if k not in data.stated_kinds and not any(own.get(k, ()))}
+    return {**u, **values}, frozenset(assumed)
 
 
 def check_counts(data: IdentificationData, names: Sequence[str]) -> None:
