@@ -21,7 +21,9 @@ from aacmm_daemon.emulator.events import ArmEvent, ButtonEdge, LatchedProbe
 from aacmm_daemon.emulator.motion import (
     JOINTS,
     HeldPose,
+    JointStops,
     Motion,
+    MotionError,
     PoseSequence,
     SmoothTrajectory,
 )
@@ -87,10 +89,11 @@ class EmulatedArm:
         boot_id: int | None = None,
         event_ring_size: int = DEFAULT_EVENT_RING,
         last_event_id: int = 0,
-        initial_pose: Sequence[float] = (0.0,) * JOINTS,
+        initial_pose: Sequence[float] | None = None,
         temperature: TemperatureProfile | None = None,
     ) -> None:
         self.truth = paper_truth() if truth is None else truth
+        self.stops = JointStops.of(self.truth)
         self.temperature = temperature
         self._warm = None if temperature is None else WarmTruth(self.truth, temperature)
         if self._warm is not None:
@@ -142,7 +145,7 @@ class EmulatedArm:
         self._cpr = np.array(self.counts_per_rev, dtype=np.int64)
         self._model = ForwardModel(self.truth)
         self._lock = threading.RLock()
-        self._motion: Motion = HeldPose(initial_pose)
+        self._motion: Motion = HeldPose(self._initial_pose(initial_pose))
         self._ring: deque[LatchedProbe] = deque(maxlen=event_ring_size)
         self._pending: deque[ArmEvent] = deque(maxlen=event_ring_size)
         self._last_event_id = last_event_id
@@ -174,24 +177,53 @@ class EmulatedArm:
         return self.clock.host_time(ticks)
 
     # -- motion ----------------------------------------------------------------------------
+    def _initial_pose(self, q_deg: Sequence[float] | None) -> np.ndarray:
+        """The power-up pose: `q_deg`, which must be within the stops; by default every joint
+        at zero, or resting against its nearer stop where zero is beyond it."""
+        if q_deg is None:
+            zero = np.zeros(JOINTS)
+            return zero if self.stops is None else self.stops.rest(zero)
+        pose = HeldPose(q_deg).q_deg
+        try:
+            self._check_stops(pose, "initial pose")
+        except MotionError as exc:
+            raise ArmConfigError(str(exc)) from None
+        return pose
+
+    def _check_stops(self, q_deg: np.ndarray, where: str) -> None:
+        if self.stops is not None:
+            self.stops.check(q_deg, where)
+
     def set_pose(self, q_deg: Sequence[float] | np.ndarray) -> None:
-        """Hold a commanded pose (degrees) from now on."""
+        """Hold a commanded pose (degrees) from now on; MotionError beyond the stops."""
         motion = HeldPose(q_deg)
+        self._check_stops(motion.q_deg, "pose")
         with self._lock:
             self._motion = motion
 
     def follow_trajectory(self, seed: int | None = None, *, speed: float = 1.0) -> None:
-        """Sweep the workspace smoothly; the same seed gives the same path (relative to now)."""
+        """Sweep the workspace smoothly, within the stops; the same seed gives the same path
+        (relative to now)."""
         chosen = self._trajectory_seed if seed is None else seed
-        motion = SmoothTrajectory(chosen, self.now(), speed)
+        motion = SmoothTrajectory(chosen, self.now(), speed, self.stops)
         with self._lock:
             self._motion = motion
 
     def play_poses(
         self, poses: Sequence[Sequence[float]] | np.ndarray, dwell_s: float, move_s: float = 0.0
     ) -> PoseSequence:
-        """Visit poses in order from now, holding each ``dwell_s``; returns the schedule."""
+        """Visit poses in order from now, holding each ``dwell_s``; returns the schedule.
+
+        MotionError when one is beyond the stops. Within them, each pose is taken as the angle
+        in its joint's range (a whole turn away reads alike), so gliding from one to the next
+        stays within the stops too.
+        """
         motion = PoseSequence(poses, dwell_s, self.now(), move_s)
+        if self.stops is not None:
+            for i, q in enumerate(motion.poses):
+                self.stops.check(q, f"pose {i + 1}")
+            within = self.stops.workspace.in_range(motion.poses)
+            motion = PoseSequence(within, dwell_s, motion.start, move_s)
         with self._lock:
             self._motion = motion
         return motion

@@ -1,4 +1,5 @@
-"""How the emulated arm's joints move: a held pose, a smooth seeded trajectory, or a pose list.
+"""How the emulated arm's joints move: a held pose, a smooth seeded trajectory, or a pose list;
+and where they stop.
 
 Every motion is a pure function of host monotonic time, vectorised over instants, so a batch
 of sample instants costs a few numpy calls and a test can ask where the arm was at any
@@ -12,6 +13,9 @@ from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
+
+from aacmm_daemon.kinematics import ParameterSet
+from aacmm_daemon.kinematics.workspace import Workspace, workspace_of
 
 JOINTS = 6
 
@@ -53,6 +57,51 @@ def as_pose(q_deg: Sequence[float] | np.ndarray, where: str = "pose") -> np.ndar
     return q
 
 
+class JointStops:
+    """Where the arm's joints stop turning: the `joint_ranges_deg` of its true geometry (a
+    real arm's hinge joints stop well short of a turn). Nobody can put the arm beyond them, so
+    a commanded pose beyond them is refused; the trajectory is fitted inside them."""
+
+    def __init__(self, workspace: Workspace) -> None:
+        self.workspace = workspace
+
+    @classmethod
+    def of(cls, truth: ParameterSet) -> JointStops | None:
+        """The stops `truth` states, or None: an arm whose every joint turns freely."""
+        if truth.extras.get("joint_ranges_deg") is None:
+            return None
+        return cls(workspace_of(truth))
+
+    def check(self, q_deg: np.ndarray, where: str = "pose") -> None:
+        """Refuse a pose with a joint beyond its stops (a whole turn away from within them
+        is the same angle to the encoder, so it is within)."""
+        beyond = []
+        for j in np.flatnonzero(self.workspace.outside(q_deg)):
+            low, high = self.workspace.ranges_deg[j]
+            beyond.append(f"joint {j + 1} at {q_deg[j]:g}° (it turns from {low:g}° to {high:g}°)")
+        if beyond:
+            raise MotionError(
+                f"{where}: beyond the arm's stops: {'; '.join(beyond)}. A parameter set stating "
+                "these joint_ranges_deg keeps the calibration guidance within them"
+            )
+
+    def rest(self, q_deg: np.ndarray) -> np.ndarray:
+        """The pose moved into the stops: by whole turns where that suffices, else against the
+        nearer stop, as an arm left beyond its range would rest."""
+        q = self.workspace.in_range(q_deg)
+        return np.clip(q, self.workspace.low, self.workspace.high)
+
+    def envelope(self, centre: np.ndarray, amplitude: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The centre and excursion of a sweep about `centre` by up to `amplitude` (degrees),
+        narrowed to stay within the stops (the whole range when the sweep misses it)."""
+        low = np.maximum(centre - amplitude, self.workspace.low)
+        high = np.minimum(centre + amplitude, self.workspace.high)
+        missed = low >= high
+        low = np.where(missed, self.workspace.low, low)
+        high = np.where(missed, self.workspace.high, high)
+        return (low + high) / 2.0, (high - low) / 2.0
+
+
 class HeldPose:
     """The arm resting where it was put."""
 
@@ -70,11 +119,14 @@ class HeldPose:
 class SmoothTrajectory:
     """Per joint, a sum of sinusoids with seeded frequencies, amplitudes and phases.
 
-    Smooth in every derivative (as a hand-guided arm is), bounded by the workspace envelope,
-    and never periodic over a test's length because the frequencies are incommensurate.
+    Smooth in every derivative (as a hand-guided arm is), bounded by the workspace envelope
+    (narrowed to the arm's `stops`, if any), and never periodic over a test's length because
+    the frequencies are incommensurate.
     """
 
-    def __init__(self, seed: int, start: float, speed: float = 1.0) -> None:
+    def __init__(
+        self, seed: int, start: float, speed: float = 1.0, stops: JointStops | None = None
+    ) -> None:
         if not math.isfinite(speed) or speed <= 0:
             raise MotionError(f"trajectory speed must be a positive factor, got {speed}")
         rng = np.random.default_rng(seed)
@@ -86,6 +138,10 @@ class SmoothTrajectory:
         self._omega *= np.arange(1, _HARMONICS + 1)[None, :] ** 0.5
         self._phase = rng.uniform(0.0, 2 * math.pi, size=shape)
         self._start = float(start)
+        self._centre, self._scale = TRAJECTORY_CENTRE_DEG, np.ones(JOINTS)
+        if stops is not None:
+            self._centre, excursion = stops.envelope(self._centre, TRAJECTORY_AMPLITUDE_DEG)
+            self._scale = excursion / TRAJECTORY_AMPLITUDE_DEG
 
     def at(self, t: float) -> np.ndarray:
         return self.at_many(np.array([t]))[0]
@@ -93,7 +149,8 @@ class SmoothTrajectory:
     def at_many(self, t: np.ndarray) -> np.ndarray:
         tau = np.asarray(t, dtype=float) - self._start
         angles = self._omega[None] * tau[:, None, None] + self._phase[None]
-        return TRAJECTORY_CENTRE_DEG + (self._amplitude[None] * np.sin(angles)).sum(axis=2)
+        sweep = (self._amplitude[None] * np.sin(angles)).sum(axis=2)
+        return self._centre + self._scale * sweep
 
 
 class PoseSequence:

@@ -13,10 +13,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import numpy as np
+
 from aacmm_daemon.emulator.arm import DEFAULT_COUNTS_PER_REV, ArmConfigError, EmulatedArm
 from aacmm_daemon.emulator.clock import TimeSource
 from aacmm_daemon.emulator.faults import FaultConfigError, Faults
-from aacmm_daemon.emulator.motion import JOINTS
+from aacmm_daemon.emulator.motion import JOINTS, MotionError
 from aacmm_daemon.emulator.temperature import TemperatureProfile, TemperatureProfileError
 from aacmm_daemon.kinematics import ParameterSet, ParameterSetError, paper_truth
 
@@ -67,7 +69,8 @@ def add_emulator_arguments(parser: argparse.ArgumentParser | Any) -> None:
     add(
         "--truth",
         metavar="P.json",
-        help="true geometry, with any error-model blocks (default: nominal + Table 2 errors)",
+        help="true geometry, with any error-model blocks and the joint stops "
+        "(joint_ranges_deg; default: nominal + Table 2 errors, every joint turning freely)",
     )
     add(
         "--temperature",
@@ -213,5 +216,10 @@ def emulator_from_args(
     if pose is None:
         arm.follow_trajectory(speed=speed)
     else:
-        arm.set_pose(pose)
+        try:
+            if arm.stops is not None:
+                arm.stops.check(np.asarray(pose), "--pose")
+            arm.set_pose(pose)
+        except MotionError as exc:
+            raise EmulatorOptionError(str(exc)) from None
     return EmulatorSetup(arm, faults, options)

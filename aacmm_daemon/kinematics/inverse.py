@@ -5,8 +5,9 @@ every reachable point. The single-point articulation test and cone-seat calibrat
 *different* members of that family, so the solver is run from seeded random starts and the
 solutions are thinned to well-separated, well-conditioned ones.
 
-Units: targets in mm, joint angles in degrees (wrapped to (-180, 180]); Jacobians are in mm per
-radian, the natural unit for their singular values.
+Units: targets in mm, joint angles in degrees (wrapped to (-180, 180]; articulations give them
+within the arm's joint ranges); Jacobians are in mm per radian, the natural unit for their
+singular values.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 
 from aacmm_daemon.kinematics.forward import joint_transforms
 from aacmm_daemon.kinematics.parameters import JOINTS, ParameterSet
+from aacmm_daemon.kinematics.workspace import workspace_of
 
 DEFAULT_MIN_SIGMA_MM = 50.0
 """Smallest accepted σ_min of the position Jacobian (mm/rad): below it a pose is near-singular,
@@ -252,8 +254,10 @@ def articulations(
     """(count, 6) degrees: different poses that all put the probe tip on `target_mm`.
 
     Every pair differs by at least `min_spread_deg` in some joint, every pose has a position
-    Jacobian with σ_min >= `min_sigma_mm`, and with an `approach` every probe axis lies inside
-    its cone (each solve fixes the axis to a random direction drawn from that cone).
+    Jacobian with σ_min >= `min_sigma_mm`, every joint is within the arm's joint ranges (its
+    `joint_ranges_deg`, as a real arm stops; the angle given as in that range), and with an
+    `approach` every probe axis lies inside its cone (each solve fixes the axis to a random
+    direction drawn from that cone).
     """
     target = np.asarray(target_mm, dtype=float)
     if target.shape != (3,) or not np.all(np.isfinite(target)):
@@ -269,21 +273,25 @@ def articulations(
         )
     budget = max_attempts if max_attempts is not None else 40 * count + 200
     batch = max(16, 2 * count)
+    workspace = workspace_of(parameters)
     accepted: list[np.ndarray] = []
-    closest, tried, solved = np.inf, 0, 0
+    closest, tried, solved, stopped = np.inf, 0, 0, 0
     while len(accepted) < count and tried < budget:
         size = min(batch, budget - tried)
         tried += size
-        starts = rng.uniform(-180.0, 180.0, (size, JOINTS))
+        starts = workspace.draw(size, rng)
         axes = random_axes(approach, size, rng) if approach is not None else None
         solution = solve(parameters, target, starts, axis=axes)
         closest = min(closest, float(solution.error_mm.min()))
         good = solution.converged.copy()
         solved += int(good.sum())
+        beyond = good & ~workspace.contains(solution.q_deg)
+        stopped += int(beyond.sum())
+        good &= ~beyond
         if good.any():
             sigma = smallest_singular_values(parameters, solution.q_deg[good])
             good[np.flatnonzero(good)[sigma < min_sigma_mm]] = False
-        for q in solution.q_deg[good]:
+        for q in workspace.in_range(solution.q_deg[good]):
             if not accepted or joint_spread_deg(np.array(accepted), q).min() >= min_spread_deg:
                 accepted.append(q)
                 if len(accepted) == count:
@@ -294,11 +302,17 @@ def articulations(
             + (" with the requested probe approach" if approach is not None else "")
             + f": the nearest of {tried} attempts stayed {closest:.3f} mm away"
         )
+    if solved == stopped:
+        raise InverseKinematicsError(
+            f"target {_fmt(target)} mm is out of reach within the arm's joint ranges: all "
+            f"{solved} articulations that reach it turn a joint beyond its stop"
+        )
     if len(accepted) < count:
         raise InverseKinematicsError(
             f"only {len(accepted)} of {count} sufficiently different articulations reach "
             f"{_fmt(target)} mm (spread >= {min_spread_deg} deg, sigma_min >= {min_sigma_mm} "
-            "mm/rad); ask for fewer, lower the spread, or widen the approach cone"
+            "mm/rad, within the joint ranges); ask for fewer, lower the spread, or widen the "
+            "approach cone"
         )
     return np.array(accepted)
 

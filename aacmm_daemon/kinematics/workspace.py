@@ -50,6 +50,25 @@ class Workspace:
         """`count` poses uniform within the ranges (degrees); reachability not checked."""
         return self.low + (self.high - self.low) * rng.uniform(0.0, 1.0, (count, JOINTS))
 
+    def outside(self, q_deg: np.ndarray) -> np.ndarray:
+        """Per joint of each pose (..., 6 degrees): beyond its range. An angle is within when
+        it is a whole number of turns from an angle in the range: an encoder reads both alike,
+        so a pose read back from the arm (wrapped to ±180°) names the pose it was taken in."""
+        into = np.mod(np.asarray(q_deg, dtype=float) - self.low, 360.0)
+        return into > self.high - self.low
+
+    def contains(self, q_deg: np.ndarray) -> np.ndarray:
+        """Per pose (..., 6 degrees): every joint within its range (see `outside`)."""
+        return ~self.outside(q_deg).any(axis=-1)
+
+    def in_range(self, q_deg: np.ndarray) -> np.ndarray:
+        """The poses with each joint angle outside its range moved by whole turns into it where
+        that can be (the angle the arm turns to); every other angle exactly as given."""
+        q = np.asarray(q_deg, dtype=float)
+        moved = self.low + np.mod(q - self.low, 360.0)
+        given = self.outside(q) | ((q >= self.low) & (q <= self.high))
+        return np.where(given, q, moved)
+
     def sample(self, parameters: ParameterSet) -> np.ndarray:
         """The reachable sample for this geometry (probe above the mounting plane), degrees."""
         p = parameters

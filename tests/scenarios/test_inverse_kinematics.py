@@ -159,3 +159,28 @@ def test_too_many_articulations_for_the_spread_is_explained() -> None:
 def test_bad_targets_are_refused(bad: list[float]) -> None:
     with pytest.raises(InverseKinematicsError, match="target"):
         articulations(paper_truth(), np.array(bad), 2, np.random.default_rng(0))
+
+
+def with_ranges(parameters: ParameterSet, ranges: list[list[float]]) -> ParameterSet:
+    return ParameterSet.from_dict({**parameters.to_dict(), "joint_ranges_deg": ranges})
+
+
+def test_articulations_stay_within_the_arms_joint_ranges() -> None:
+    """An arm's stops (its `joint_ranges_deg`) hold for every articulation, each angle given as
+    in its range (joint 5's [0, 300] is not wrapped to ±180)."""
+    ranges = [[-170, 170], [-90, 30], [-150, 150], [10, 200], [0, 300], [-180, 180]]
+    arm = with_ranges(paper_truth(), ranges)
+    target = np.array([650.0, 250.0, 300.0])
+    poses = articulations(arm, target, 12, np.random.default_rng(3))
+    low, high = np.array(ranges, dtype=float).T
+    assert np.all((poses >= low) & (poses <= high))
+    assert np.abs(probe_points(arm, poses) - target).max() < 1e-8
+
+
+def test_a_target_reachable_only_beyond_the_stops_is_refused_as_such() -> None:
+    """Shoulder, elbow and wrist held within ±5° of straight: the arm can reach a point 500 mm
+    from its shoulder only by bending beyond its stops, and the refusal says so."""
+    ranges = [[-180, 180], [-5, 5], [-180, 180], [-5, 5], [-180, 180], [-180, 180]]
+    arm = with_ranges(paper_truth(), ranges)
+    with pytest.raises(InverseKinematicsError, match="out of reach within the arm's joint ranges"):
+        articulations(arm, np.array([500.0, 0.0, 376.0]), 3, np.random.default_rng(1))
