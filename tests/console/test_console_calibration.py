@@ -102,6 +102,17 @@ def test_guided_reference_point_calibration(page: Page, http: httpx.Client) -> N
     page.click("#calib-start")
     page.wait(lambda d: "Pose 1 of 20" in page.text("#calib-guide-step"))
     assert page.find("#calib-guide-ref-x").is_displayed()
+    # The calibration poses follow the daemon's pose guidance: the page shows its first pose.
+    fit_session = int(page.text("#calib-guide .stage").rsplit("session ", 1)[1])
+    guidance = http.get(f"/v1/sessions/{fit_session}/guidance", params={"count": 1}).json()
+    first = guidance["suggestions"][0]["q_deg"]
+    shown = [float(part[:-1]) for part in page.text("#calib-guide-suggested-q").split()[1::2]]
+    assert np.allclose(shown, first, atol=0.051)
+    assert mm(guidance["suggestions"][0]["predicted_error_mm"]["rms"]) in page.text(
+        "#calib-guide-suggested-error"
+    )
+    # The live pose against it, from the stream: the arm is not there yet.
+    page.wait(lambda d: "farthest at joint" in page.text("#calib-guide-suggested-offset"))
     page.click("#calib-guide-emulate-all")
     page.visible("#calib-report")
     page.check()
@@ -113,8 +124,11 @@ def test_guided_reference_point_calibration(page: Page, http: httpx.Client) -> N
             figures = report["validation"][when][axis]
             assert page.text(f"#val-{when}-rms-{axis}") == mm(figures["rms_mm"])
     assert report["validation"]["after"]["distance"]["rms_mm"] < 2e-3
+    assert report["session_id"] == fit_session
     references = http.get(f"/v1/sessions/{report['session_id']}/points").json()["points"]
     assert len(references) == 20 and all(p["reference_mm"] for p in references)
+    turned = (np.array(references[0]["q_deg"]) - first + 180.0) % 360.0 - 180.0
+    assert np.abs(turned).max() < 1e-3  # the emulated arm went to the suggested pose
     if "points" not in report:  # the console works the reference residuals out itself
         bars = page.driver.find_elements("css selector", "#calib-points svg rect.bar")
         assert len(bars) == 20

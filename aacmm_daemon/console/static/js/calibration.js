@@ -27,20 +27,25 @@ const BARS = [
   ],
 ];
 
+/** The calibration poses follow the daemon's pose guidance; the validation poses are spread at
+ * random, so that they judge the calibration where it was not designed to be good. */
 function referenceStages(o) {
-  const stage = (label, name, count, seed) => ({
+  const stage = (label, name, count, seed, guided) => ({
     label,
     session: { name, kind: "reference", artefact: { id: o.instrument } },
     count,
     reference: true,
+    guided,
     instruction: (n, c) =>
-      `Move the arm to a new pose spread over the working volume, hold the probe still, read the reference instrument and capture. Pose ${n + 1} of ${c}.`,
+      guided
+        ? `Move the arm to the suggested pose below (or as near as it goes), hold the probe still, read the reference instrument and capture. Pose ${n + 1} of ${c}.`
+        : `Move the arm to a new pose spread over the working volume, hold the probe still, read the reference instrument and capture. Pose ${n + 1} of ${c}.`,
     poses: randomPoses(seed, count),
   });
   return [
-    stage("calibration poses", "calibration references", o.poses, o.seed),
+    stage("calibration poses", "calibration references", o.poses, o.seed, true),
     ...(o.validation > 0
-      ? [stage("validation poses", "validation references", o.validation, o.seed + 1)]
+      ? [stage("validation poses", "validation references", o.validation, o.seed + 1, false)]
       : []),
   ];
 }

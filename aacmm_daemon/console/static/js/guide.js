@@ -1,10 +1,13 @@
 // A guided procedure: stages of captures, each stage one session on one artefact. The page says
 // what to touch next and how many remain; the points come from the probe button (a trigger
 // stored in the open session), from "Capture the current pose", or, on the emulated arm, from
-// the poses the daemon plans on the arm's true geometry (POST /v1/emulator/scenario).
+// the poses the daemon plans on the arm's true geometry (POST /v1/emulator/scenario). A guided
+// stage shows the pose the daemon's pose guidance suggests next (GET /v1/sessions/{id}/guidance)
+// and the predicted workspace error once it is captured; the emulated arm goes there.
 
 import { del, get, post } from "./api.js";
 import { clear, field, h } from "./dom.js";
+import { mm } from "./format.js";
 import { isEmulator } from "./state.js";
 import * as stream from "./stream.js";
 import { busy } from "./ui.js";
@@ -46,7 +49,8 @@ async function waitForCount(sessionId, expected) {
 export class Procedure {
   /**
    * stages: [{label, session: {name, kind, artefact}, count, instruction(i, count) -> text,
-   *           scenario (emulator plan body) | poses (emulator poses), reference: bool}]
+   *           scenario (emulator plan body) | poses (emulator poses), reference: bool,
+   *           guided: bool (suggest each next pose)}]
    */
   constructor(container, stages, { title, onDone, onAbort }) {
     this.container = container;
@@ -66,9 +70,11 @@ export class Procedure {
     const stopState = stream.on("state", ({ open }) => {
       if (open && this.session) this.refresh().catch(() => {});
     });
+    const stopPoints = stream.on("point", (point) => this.showOffset(point.q_deg));
     this.stopListening = () => {
       stopTriggers();
       stopState();
+      stopPoints();
     };
   }
 
@@ -105,7 +111,28 @@ export class Procedure {
     }
     this.session = await post("v1/sessions", session);
     this.sessionIds.push(this.session.id);
+    await this.suggest();
     this.render();
+  }
+
+  /** In a guided stage, the pose that most lowers the predicted workspace error, with that
+   * error once captured and now; a refusal is shown instead, and the stage goes on without. */
+  async suggest() {
+    this.suggestion = null;
+    this.suggestionError = null;
+    if (!this.stages[this.index].guided) return;
+    try {
+      const found = await get(`v1/sessions/${this.session.id}/guidance?count=1`);
+      this.suggestion = { ...found.suggestions[0], now: found.predicted_error_mm };
+    } catch (error) {
+      this.suggestionError = error.message;
+    }
+  }
+
+  /** Where the emulated arm goes next: the suggested pose in a guided stage, else the plan's. */
+  nextPose() {
+    if (this.stages[this.index].guided && this.suggestion) return this.suggestion.q_deg;
+    return this.plan[this.session.point_count];
   }
 
   /** Re-read the session and move on when its stage is full; one at a time, in order. */
@@ -129,6 +156,7 @@ export class Procedure {
       await this.openStage();
       return;
     }
+    await this.suggest();
     this.render();
   }
 
@@ -168,7 +196,7 @@ export class Procedure {
   /** Emulated arm: move to the next planned pose and record it, as a technician would. */
   async emulatedStep() {
     const stage = this.stages[this.index];
-    const q = this.plan[this.session.point_count];
+    const q = this.nextPose();
     const expected = this.session.point_count + 1;
     const arrived = stream.nextPointAt(q);
     await post("v1/emulator/pose", { q_deg: q });
@@ -207,6 +235,52 @@ export class Procedure {
     if (!points.length) return;
     await del(`v1/sessions/${this.session.id}/points/${points[points.length - 1].id}`);
     await this.refresh();
+  }
+
+  /** How far the arm's live pose is from the suggested one: the joint farthest from it. */
+  showOffset(q) {
+    const shown = document.getElementById(this.id("suggested-offset"));
+    if (!shown || !this.suggestion) return;
+    const away = q.map((v, i) => Math.abs(((v - this.suggestion.q_deg[i] + 540) % 360) - 180));
+    const joint = away.indexOf(Math.max(...away));
+    shown.textContent =
+      away[joint] < 0.05
+        ? "The arm is at the suggested pose."
+        : `The arm is ${away[joint].toFixed(1)}° from it, farthest at joint ${joint + 1}.`;
+  }
+
+  suggestionView() {
+    if (!this.stages[this.index].guided) return null;
+    if (!this.suggestion)
+      return h(
+        "p",
+        { className: "hint", id: this.id("suggestion") },
+        `No suggested pose: ${this.suggestionError}`,
+      );
+    const { q_deg: q, predicted_error_mm: then, now } = this.suggestion;
+    const current = now
+      ? `rms ${mm(now.rms)}, max ${mm(now.max)}`
+      : "not yet predictable (too few poses)";
+    return h(
+      "div",
+      { className: "suggestion", id: this.id("suggestion") },
+      h(
+        "p",
+        {},
+        "Suggested next pose, the one that most lowers the predicted error over the workspace:",
+      ),
+      h(
+        "p",
+        { className: "pose", id: this.id("suggested-q") },
+        q.map((v, i) => `J${i + 1} ${v.toFixed(1)}°`).join("   "),
+      ),
+      h("p", { id: this.id("suggested-offset") }),
+      h(
+        "p",
+        { id: this.id("suggested-error") },
+        `Predicted error over the workspace once it is captured: rms ${mm(then.rms)}, max ${mm(then.max)}; now: ${current}.`,
+      ),
+    );
   }
 
   render() {
@@ -286,6 +360,7 @@ export class Procedure {
         { className: "hint" },
         "Press the probe button on the arm to record a point (it goes to this open session), or use the buttons below.",
       ),
+      this.suggestionView(),
       refs.length
         ? h(
             "div",
@@ -298,7 +373,9 @@ export class Procedure {
         ? h(
             "p",
             { className: "hint" },
-            "Emulated arm: the daemon planned these poses on the arm's true geometry; each press moves the arm and records the point.",
+            stage.guided
+              ? "Emulated arm: each press moves the arm to the suggested pose and records the point."
+              : "Emulated arm: the daemon planned these poses on the arm's true geometry; each press moves the arm and records the point.",
           )
         : null,
     );
