@@ -179,3 +179,39 @@ def test_a_worse_set_is_activated_only_after_a_second_confirmation(
     page.click(f"#param-activate-{good_report['parameter_set_id']}")
     page.click("#confirm-ok")
     page.wait(lambda d: "● active" in history_row(page, good_report["parameter_set_id"]))
+
+
+def test_the_arms_joint_ranges_are_stated_from_the_page(page: Page, http: httpx.Client) -> None:
+    """The card shows the active set's ranges; saving new ones makes a new active set with them,
+    and pose guidance keeps to them from then on."""
+    before = http.get("/v1/parameters/active").json()
+    stops = [[-180, 180], [-120, 60], [-180, 180], [-30, 150], [-180, 180], [-110, 110]]
+    page.open("#calibration")
+    page.wait(lambda d: f"parameter set {before['id']}" in page.text("#ranges-note"))
+    stated = before["parameters"].get("joint_ranges_deg") or [[-180, 180]] * 6
+    for joint, (low, high) in enumerate(stated, start=1):
+        assert float(page.find(f"#ranges-{joint}-from").get_attribute("value")) == low
+        assert float(page.find(f"#ranges-{joint}-to").get_attribute("value")) == high
+    try:
+        for joint, (low, high) in enumerate(stops, start=1):
+            page.fill(f"#ranges-{joint}-from", str(low))
+            page.fill(f"#ranges-{joint}-to", str(high))
+        page.click("#ranges-save")
+        page.visible("#confirm-ok")
+        page.click("#confirm-ok")
+        page.wait(lambda d: http.get("/v1/parameters/active").json()["id"] != before["id"])
+        active = http.get("/v1/parameters/active").json()
+        assert active["parameters"]["joint_ranges_deg"] == stops
+        assert active["parameters"]["joints"] == before["parameters"]["joints"]
+        page.wait(
+            lambda d: f"active parameter set {active['id']} states" in page.text("#ranges-note")
+        )
+        page.wait(lambda d: "● active" in history_row(page, active["id"]))
+        session = http.post("/v1/sessions", json={"name": "within the stated ranges"}).json()["id"]
+        found = http.get(f"/v1/sessions/{session}/guidance", params={"count": 10}).json()
+        low, high = np.array(stops, dtype=float).T
+        poses = np.array([s["q_deg"] for s in found["suggestions"]])
+        assert np.all((poses >= low) & (poses <= high))
+        page.check()
+    finally:
+        http.post(f"/v1/parameters/{before['id']}/activate")

@@ -6,6 +6,7 @@ import { ApiError, get, post } from "./api.js";
 import { clear, field, h, select, table } from "./dom.js";
 import { mm, time } from "./format.js";
 import { Procedure, randomPoses } from "./guide.js";
+import { jointRangesCard } from "./ranges.js";
 import { calibrationReport, referenceResiduals } from "./report.js";
 import { daemon, onDevice, refreshDevice } from "./state.js";
 import { busy, confirmAction, toast } from "./ui.js";
@@ -239,10 +240,12 @@ export const calibrationScreen = {
       reportBox.hidden = false;
     };
 
+    // The joint ranges shown are the active set's, so they are read again with the history.
     const refreshHistory = async () => {
       const [{ active_id: activeId, parameter_sets: sets }, { calibrations }] = await Promise.all([
         get("v1/parameters"),
         get("v1/calibrations"),
+        ranges.refresh(),
       ]);
       const rows = sets
         .slice()
@@ -326,6 +329,8 @@ export const calibrationScreen = {
       );
     };
 
+    const ranges = jointRangesCard({ onSaved: refreshHistory });
+
     setup.addEventListener("submit", (event) => {
       event.preventDefault();
       busy(start, async () => {
@@ -372,6 +377,7 @@ export const calibrationScreen = {
       setup,
       guide,
       reportBox,
+      ranges.element,
       h(
         "article",
         { className: "card wide no-print" },
