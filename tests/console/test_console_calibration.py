@@ -111,8 +111,9 @@ def test_guided_reference_point_calibration(page: Page, http: httpx.Client) -> N
     assert mm(guidance["suggestions"][0]["predicted_error_mm"]["rms"]) in page.text(
         "#calib-guide-suggested-error"
     )
-    # The live pose against it, from the stream: the arm is not there yet.
-    page.wait(lambda d: "farthest at joint" in page.text("#calib-guide-suggested-offset"))
+    # How far the live arm (from the stream) still has to turn, joint by joint.
+    page.wait(lambda d: "Still to turn: J1 " in page.text("#calib-guide-suggested-offset"))
+    assert len(page.text("#calib-guide-suggested-offset").split("°")) == 7
     page.click("#calib-guide-emulate-all")
     page.visible("#calib-report")
     page.check()

@@ -237,16 +237,14 @@ export class Procedure {
     await this.refresh();
   }
 
-  /** How far the arm's live pose is from the suggested one: the joint farthest from it. */
+  /** How far each joint of the live pose still has to turn to the suggested one (signed, the
+   * shorter way round), so a technician sees which joint to move and which way. */
   showOffset(q) {
     const shown = document.getElementById(this.id("suggested-offset"));
     if (!shown || !this.suggestion) return;
-    const away = q.map((v, i) => Math.abs(((v - this.suggestion.q_deg[i] + 540) % 360) - 180));
-    const joint = away.indexOf(Math.max(...away));
-    shown.textContent =
-      away[joint] < 0.05
-        ? "The arm is at the suggested pose."
-        : `The arm is ${away[joint].toFixed(1)}° from it, farthest at joint ${joint + 1}.`;
+    const turns = q.map((v, i) => ((this.suggestion.q_deg[i] - v + 540) % 360) - 180);
+    const text = turns.map((t, i) => `J${i + 1} ${t >= 0 ? "+" : "−"}${Math.abs(t).toFixed(1)}°`);
+    shown.textContent = `Still to turn: ${text.join("   ")}`;
   }
 
   suggestionView() {
@@ -283,7 +281,18 @@ export class Procedure {
     );
   }
 
+  /** Draw the stage, unless what it shows is what is drawn already: a trigger on the stream and
+   * the capture that caused it both refresh, and drawing twice would replace the buttons under
+   * a click and clear a reference being typed in. */
   render() {
+    const shows = JSON.stringify([
+      this.session.id,
+      this.session.point_count,
+      this.suggestion?.q_deg ?? null,
+      this.suggestionError,
+    ]);
+    if (shows === this.drawn) return;
+    this.drawn = shows;
     const stage = this.stages[this.index];
     const n = this.session.point_count;
     const overall = this.doneBefore + n;
