@@ -26,6 +26,7 @@ from aacmm_daemon.emulator.motion import (
     MotionError,
     PoseSequence,
     SmoothTrajectory,
+    power_up_pose,
 )
 from aacmm_daemon.emulator.temperature import TemperatureProfile, WarmTruth
 from aacmm_daemon.kinematics import ForwardModel, ParameterSet, paper_truth
@@ -145,7 +146,11 @@ class EmulatedArm:
         self._cpr = np.array(self.counts_per_rev, dtype=np.int64)
         self._model = ForwardModel(self.truth)
         self._lock = threading.RLock()
-        self._motion: Motion = HeldPose(self._initial_pose(initial_pose))
+        given = None if initial_pose is None else HeldPose(initial_pose).q_deg
+        try:
+            self._motion: Motion = HeldPose(power_up_pose(given, self.stops))
+        except MotionError as exc:
+            raise ArmConfigError(str(exc)) from None
         self._ring: deque[LatchedProbe] = deque(maxlen=event_ring_size)
         self._pending: deque[ArmEvent] = deque(maxlen=event_ring_size)
         self._last_event_id = last_event_id
@@ -177,27 +182,11 @@ class EmulatedArm:
         return self.clock.host_time(ticks)
 
     # -- motion ----------------------------------------------------------------------------
-    def _initial_pose(self, q_deg: Sequence[float] | None) -> np.ndarray:
-        """The power-up pose: `q_deg`, which must be within the stops; by default every joint
-        at zero, or resting against its nearer stop where zero is beyond it."""
-        if q_deg is None:
-            zero = np.zeros(JOINTS)
-            return zero if self.stops is None else self.stops.rest(zero)
-        pose = HeldPose(q_deg).q_deg
-        try:
-            self._check_stops(pose, "initial pose")
-        except MotionError as exc:
-            raise ArmConfigError(str(exc)) from None
-        return pose
-
-    def _check_stops(self, q_deg: np.ndarray, where: str) -> None:
-        if self.stops is not None:
-            self.stops.check(q_deg, where)
-
     def set_pose(self, q_deg: Sequence[float] | np.ndarray) -> None:
         """Hold a commanded pose (degrees) from now on; MotionError beyond the stops."""
         motion = HeldPose(q_deg)
-        self._check_stops(motion.q_deg, "pose")
+        if self.stops is not None:
+            self.stops.check(motion.q_deg, "pose")
         with self._lock:
             self._motion = motion
 
@@ -220,10 +209,7 @@ class EmulatedArm:
         """
         motion = PoseSequence(poses, dwell_s, self.now(), move_s)
         if self.stops is not None:
-            for i, q in enumerate(motion.poses):
-                self.stops.check(q, f"pose {i + 1}")
-            within = self.stops.workspace.in_range(motion.poses)
-            motion = PoseSequence(within, dwell_s, motion.start, move_s)
+            motion = PoseSequence(self.stops.within(motion.poses), dwell_s, motion.start, move_s)
         with self._lock:
             self._motion = motion
         return motion

@@ -85,6 +85,13 @@ class JointStops:
                 "these joint_ranges_deg keeps the calibration guidance within them"
             )
 
+    def within(self, poses: np.ndarray) -> np.ndarray:
+        """A pose list (N, 6) checked pose by pose ("pose 2: ..."), each angle given as in its
+        joint's range, so that gliding from one pose to the next stays within the stops."""
+        for i, q in enumerate(poses):
+            self.check(q, f"pose {i + 1}")
+        return self.workspace.in_range(poses)
+
     def rest(self, q_deg: np.ndarray) -> np.ndarray:
         """The pose moved into the stops: by whole turns where that suffices, else against the
         nearer stop, as an arm left beyond its range would rest."""
@@ -100,6 +107,18 @@ class JointStops:
         low = np.where(missed, self.workspace.low, low)
         high = np.where(missed, self.workspace.high, high)
         return (low + high) / 2.0, (high - low) / 2.0
+
+
+def power_up_pose(q_deg: np.ndarray | None, stops: JointStops | None) -> np.ndarray:
+    """The pose at power-up: `q_deg` (a validated pose), which must be within the stops
+    (MotionError); by default every joint at zero, resting against its nearer stop where zero
+    is beyond it."""
+    if q_deg is None:
+        zero = np.zeros(JOINTS)
+        return zero if stops is None else stops.rest(zero)
+    if stops is not None:
+        stops.check(q_deg, "initial pose")
+    return q_deg
 
 
 class HeldPose:
