@@ -58,11 +58,22 @@ def validation_rms(q: np.ndarray, seed: int) -> float:
     return float(np.sqrt(np.mean(np.sum(errors**2, axis=1))))
 
 
-def expected_rms(q: np.ndarray, columns: list[int], moment: np.ndarray) -> float:
+def workspace_moment() -> tuple[list[int], np.ndarray]:
+    """The identifiable parameters' Jacobian columns, and M: the mean J^T J over the workspace
+    sample, so that trace(I^-1 M) is the mean predicted point variance there."""
+    columns = [INDEX[n] for n in analyse_identifiability(NOMINAL).kept]
+    jac = _jacobians(NOMINAL, columns, SAMPLE)
+    return columns, np.einsum("nca,ncb->ab", jac, jac) / len(SAMPLE)
+
+
+COLUMNS, MOMENT = workspace_moment()
+
+
+def expected_rms(q: np.ndarray) -> float:
     """sigma sqrt(trace(I^-1 M)), mm: what validation_rms estimates, without noise sampling."""
-    jac = _jacobians(NOMINAL, columns, q)
+    jac = _jacobians(NOMINAL, COLUMNS, q)
     information = np.einsum("nca,ncb->ab", jac, jac)
-    return NOISE_MM * float(np.sqrt(np.trace(np.linalg.solve(information, moment))))
+    return NOISE_MM * float(np.sqrt(np.trace(np.linalg.solve(information, MOMENT))))
 
 
 def pooled(values: list[float]) -> float:
@@ -74,20 +85,17 @@ def bound() -> tuple[float, float]:
     optimality certificate: by the equivalence theorem (Kiefer-Wolfowitz, for the linear
     criterion trace(I^-1 M)), a design is optimal over the candidates exactly when no
     candidate's directional derivative exceeds the criterion, so max gain / trace = 1 there."""
-    columns = [INDEX[n] for n in analyse_identifiability(NOMINAL).kept]
-    moment_jac = _jacobians(NOMINAL, columns, SAMPLE)
-    moment = np.einsum("nca,ncb->ab", moment_jac, moment_jac) / len(SAMPLE)
-    pool = _jacobians(NOMINAL, columns, reachable(3000, np.random.default_rng(5)))
+    pool = _jacobians(NOMINAL, COLUMNS, reachable(3000, np.random.default_rng(5)))
     each = np.einsum("nca,ncb->nab", pool, pool)
     weights = np.full(len(pool), 1.0 / len(pool))
     for _ in range(600):
         covariance = np.linalg.inv(np.einsum("n,nab->ab", weights, each))
-        gain = np.einsum("nab,ba->n", each, covariance @ moment @ covariance)
-        weights *= np.sqrt(gain / np.trace(covariance @ moment))
+        gain = np.einsum("nab,ba->n", each, covariance @ MOMENT @ covariance)
+        weights *= np.sqrt(gain / np.trace(covariance @ MOMENT))
         weights /= weights.sum()
     covariance = np.linalg.inv(np.einsum("n,nab->ab", weights, each))
-    gain = np.einsum("nab,ba->n", each, covariance @ moment @ covariance)
-    criterion = float(np.trace(covariance @ moment))
+    gain = np.einsum("nab,ba->n", each, covariance @ MOMENT @ covariance)
+    criterion = float(np.trace(covariance @ MOMENT))
     return criterion, float(gain.max() / criterion)
 
 
@@ -126,7 +134,7 @@ def main() -> None:
         f"  + 10 guided poses: {1e3 * with_guided:.2f} µm ({with_random / with_guided:.2f}x better)"
     )
     best, certificate = bound()
-    parameters = len(analyse_identifiability(NOMINAL).kept)
+    parameters = len(COLUMNS)
     print(
         f"I-optimal approximate design: trace(I^-1 M) = {best:.1f} per pose against {parameters} "
         f"for uniform random poses: at most {parameters / best:.2f}x fewer poses for the same "
@@ -135,17 +143,14 @@ def main() -> None:
         f"{lowest(best, certificate):.2f})"
     )
     best = lowest(best, certificate)
-    columns = [INDEX[n] for n in analyse_identifiability(NOMINAL).kept]
-    moment_jac = _jacobians(NOMINAL, columns, SAMPLE)
-    moment = np.einsum("nca,ncb->ab", moment_jac, moment_jac) / len(SAMPLE)
     draws = [reachable(50, np.random.default_rng(2000 + k)) for k in range(DRAWS)]
-    random_mse = float(np.mean([expected_rms(q, columns, moment) ** 2 for q in draws]))
+    random_mse = float(np.mean([expected_rms(q) ** 2 for q in draws]))
     print(f"expected validation rms, sigma sqrt(trace(I^-1 M)), sigma {1e3 * NOISE_MM:.0f} µm:")
     print(f"  50 random poses, mean over {DRAWS} draws: {1e3 * np.sqrt(random_mse):.2f} µm")
     for count in (30, 40):
         floor = NOISE_MM * np.sqrt(best / count)
         print(
-            f"  {count} guided poses: {1e3 * expected_rms(guided[:count], columns, moment):.2f} µm;"
+            f"  {count} guided poses: {1e3 * expected_rms(guided[:count]):.2f} µm;"
             f" no {count}-pose design below {1e3 * floor:.2f} µm "
             f"({floor / np.sqrt(random_mse):.2f}x the random 50)"
         )

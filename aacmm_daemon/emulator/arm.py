@@ -182,11 +182,12 @@ class EmulatedArm:
         return self.clock.host_time(ticks)
 
     # -- motion ----------------------------------------------------------------------------
-    def set_pose(self, q_deg: Sequence[float] | np.ndarray) -> None:
-        """Hold a commanded pose (degrees) from now on; MotionError beyond the stops."""
+    def set_pose(self, q_deg: Sequence[float] | np.ndarray, where: str = "pose") -> None:
+        """Hold a commanded pose (degrees) from now on; MotionError beyond the stops, its
+        message starting with `where` (the option or field the pose came from)."""
         motion = HeldPose(q_deg)
         if self.stops is not None:
-            self.stops.check(motion.q_deg, "pose")
+            self.stops.check(motion.q_deg, where)
         with self._lock:
             self._motion = motion
 

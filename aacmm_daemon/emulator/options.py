@@ -13,8 +13,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import numpy as np
-
 from aacmm_daemon.emulator.arm import DEFAULT_COUNTS_PER_REV, ArmConfigError, EmulatedArm
 from aacmm_daemon.emulator.clock import TimeSource
 from aacmm_daemon.emulator.faults import FaultConfigError, Faults
@@ -217,9 +215,7 @@ def emulator_from_args(
         arm.follow_trajectory(speed=speed)
     else:
         try:
-            if arm.stops is not None:
-                arm.stops.check(np.asarray(pose), "--pose")
-            arm.set_pose(pose)
+            arm.set_pose(pose, where="--pose")
         except MotionError as exc:
             raise EmulatorOptionError(str(exc)) from None
     return EmulatorSetup(arm, faults, options)

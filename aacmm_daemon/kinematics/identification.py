@@ -212,12 +212,12 @@ def identify(
     `robust`: off (least squares), huber (IRLS always) or auto (IRLS when some point is beyond
     the rejection rule of robust.py). `uncertainty_mm` is the reference instrument's standard
     uncertainty for joint angles with reference points (default 0.005 mm); `workspace` is the
-    sample the predicted error is propagated over (default: the arm's joint ranges, workspace_of).
-    `model` ("dh+harmonics", ...:
-    error_model.py) names the blocks whose terms are freed by default (default: the nominal's
-    blocks); absent blocks are added at zero. `joint_resolution_deg` is the encoder step
-    (360 / counts per revolution; one value or one per joint): the rejection rule then allows
-    each point the scatter its joint angles' quantization gives it (robust.py).
+    sample the predicted error is propagated over (default: the arm's joint ranges,
+    workspace_of). `model` ("dh+harmonics", ...: error_model.py) names the blocks whose terms
+    are freed by default (default: the nominal's blocks); absent blocks are added at zero.
+    `joint_resolution_deg` is the encoder step (360 / counts per revolution; one value or one
+    per joint): the rejection rule then allows each point the scatter its joint angles'
+    quantization gives it (robust.py).
     """
     mode = check_mode(robust)
     steps_rad = encoder_steps_rad(joint_resolution_deg)

@@ -260,9 +260,9 @@ def calibration_session(
 ) -> tuple[Session, CalibrationPoints] | None:
     """The session (as `get_session` gives it) and its points, or None if there is none."""
     found = conn.execute(_CALIBRATION_QUERY, (session_id,)).fetchone()
-    session = None if found["id"] is None else _session(found)
-    if session is None:
+    if found["id"] is None:
         return None
+    session = _session(found)
     return session, _calibration_points(session.point_count, *tuple(found)[7:])
 
 
